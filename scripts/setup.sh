@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# Creates .venv and installs nursery with its test tools. torch must come first and be
+# spelled exactly torch==2.13.0: that is the CPU wheel on this machine's disk; any other
+# spelling (or botorch installed first) pulls a multi-GB CUDA build.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+if [ ! -x .venv/bin/python ]; then
+  "$PY" -m venv .venv
+fi
+if ! .venv/bin/python -c "import torch" >/dev/null 2>&1; then
+  .venv/bin/pip install --quiet torch==2.13.0
+fi
+.venv/bin/pip install --quiet -e ".[dev]"
