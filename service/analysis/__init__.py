@@ -1,0 +1,26 @@
+"""Analysis of a grid of experiments (issue 5): curves, statistics, retest, figures, report.
+
+Pure functions over plain trial rows (see :mod:`service.analysis.rows` for their
+shape); no database and no HTTP. Every result has ``to_dict()`` returning JSON-safe
+values (no NaN, no infinity), so an endpoint can return it as it is.
+"""
+
+from .curves import Curve, CurvesResult, learning_curves
+from .endvalues import EndValueStats, end_value_stats
+from .retest import RetestAnalysis, retest_analysis
+from .rows import RetestRow, TrialRow
+from .stattests import NOT_ENOUGH_DATA, NotEnoughData
+
+__all__ = [
+    "NOT_ENOUGH_DATA",
+    "Curve",
+    "CurvesResult",
+    "EndValueStats",
+    "NotEnoughData",
+    "RetestAnalysis",
+    "RetestRow",
+    "TrialRow",
+    "end_value_stats",
+    "learning_curves",
+    "retest_analysis",
+]

@@ -1,0 +1,117 @@
+"""The noise retest (thesis Fig. 11, Table 5): original vs noisy replay of each best trial.
+
+delta = noisy - original for fitness, D_dir and D_dev, so a negative delta fitness
+means the fitness fell under noise (the sign of the thesis' Table 5; its section
+3.4.2 writes the difference the other way round, the table and its text use this one).
+Delta fitness is then compared between conditions per body (independent t-test, d)
+and over bodies (paired t-test of the per-body mean deltas, paired d).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from .comparisons import BodyComparison, GroupedComparison, GroupValues, analyse_conditions
+from .jsonsafe import fields_dict, json_safe
+from .rows import (
+    GROUP_COLUMNS,
+    RETEST_METRICS,
+    RetestRows,
+    group_sort_key,
+    retest_frame,
+)
+from .stattests import Summary, summary
+
+
+@dataclass(frozen=True)
+class RetestExperiment:
+    """One retested experiment: the three metrics without noise, with noise, and delta."""
+
+    experiment_id: Any
+    body: str
+    controller: str
+    learner: str
+    run: int | None
+    original: dict[str, float]
+    noisy: dict[str, float]
+    delta: dict[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        return fields_dict(self)
+
+
+@dataclass(frozen=True)
+class MetricSummary:
+    """One group's summary of one metric, without noise, with noise and of the delta."""
+
+    body: str
+    controller: str
+    learner: str
+    metric: str
+    original: Summary
+    noisy: Summary
+    delta: Summary
+
+    def to_dict(self) -> dict[str, Any]:
+        return fields_dict(self)
+
+
+@dataclass(frozen=True)
+class RetestAnalysis:
+    """Per-experiment deltas, per-group summaries and the delta-fitness comparisons."""
+
+    experiments: list[RetestExperiment]
+    metrics: list[MetricSummary]
+    groups: list[GroupValues]
+    per_body: list[BodyComparison]
+    grouped: list[GroupedComparison]
+
+    def to_dict(self) -> dict[str, Any]:
+        return json_safe(fields_dict(self))
+
+
+def retest_analysis(rows: RetestRows) -> RetestAnalysis:
+    """Deltas per experiment and the thesis' Table 5 comparisons of delta fitness."""
+    frame = retest_frame(rows)
+    for m in RETEST_METRICS:
+        frame[f"delta_{m}"] = frame[f"noisy_{m}"] - frame[f"original_{m}"]
+    frame = frame.assign(
+        _order=[group_sort_key(k) for k in frame[GROUP_COLUMNS].itertuples(index=False)]
+    )
+    frame = frame.sort_values("_order", kind="stable").drop(columns="_order")
+    has_run = "run" in frame.columns
+    experiments = [
+        RetestExperiment(
+            experiment_id=r["experiment_id"],
+            body=r["body"],
+            controller=r["controller"],
+            learner=r["learner"],
+            run=int(r["run"]) if has_run and r["run"] == r["run"] else None,
+            original={m: float(r[f"original_{m}"]) for m in RETEST_METRICS},
+            noisy={m: float(r[f"noisy_{m}"]) for m in RETEST_METRICS},
+            delta={m: float(r[f"delta_{m}"]) for m in RETEST_METRICS},
+        )
+        for r in frame.to_dict("records")
+    ]
+    metrics = [
+        MetricSummary(
+            body=key[0],
+            controller=key[1],
+            learner=key[2],
+            metric=m,
+            original=summary(part[f"original_{m}"]),
+            noisy=summary(part[f"noisy_{m}"]),
+            delta=summary(part[f"delta_{m}"]),
+        )
+        for key, part in frame.groupby(GROUP_COLUMNS, sort=False)
+        for m in RETEST_METRICS
+    ]
+    analysis = analyse_conditions(frame, "delta_fitness")
+    return RetestAnalysis(
+        experiments=experiments,
+        metrics=metrics,
+        groups=analysis.groups,
+        per_body=analysis.per_body,
+        grouped=analysis.grouped,
+    )

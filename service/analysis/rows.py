@@ -1,0 +1,205 @@
+"""The input of the analysis: plain trial rows and retest rows.
+
+The analysis never reads the database; the caller (an endpoint, a script, a test)
+hands over rows in one of two spellings, which are normalised here into a pandas
+DataFrame with fixed columns:
+
+* a ``pandas.DataFrame`` with (at least) the columns below, or
+* an iterable of :class:`TrialRow` / :class:`RetestRow`, or of mappings with those keys.
+
+Trial rows (one per finished trial)::
+
+    experiment_id  hashable  id of the experiment (same for all its trials)
+    body           str       e.g. "spider"
+    controller     str       "open_loop" | "imc_vanilla" | "imc_reservoir"
+    learner        str       "bo" | "random"
+    run            int       run index within (body, controller, learner)
+    number         int       1-based trial number within the experiment
+    fitness        float     fitness of that trial
+
+Retest rows (one per retested experiment: its best trial replayed with noise)::
+
+    experiment_id, body, controller, learner,
+    original_fitness, original_d_dir, original_d_dev,
+    noisy_fitness, noisy_d_dir, noisy_d_dev,
+    run (optional int)
+
+Per-experiment ``trials_total`` (the number of trials the experiment is meant to have)
+is passed separately, as a mapping experiment_id -> total or one int for all; an
+experiment with fewer rows than its total (or none at all) makes the result partial.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Hashable, Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any, TypeAlias
+
+import numpy as np
+import pandas as pd
+
+BODY_ORDER = ("spider", "gecko", "snake", "babya", "babyb", "6677")
+CONTROLLER_ORDER = ("open_loop", "imc_vanilla", "imc_reservoir")
+LEARNER_ORDER = ("bo", "random")
+GROUP_COLUMNS = ["body", "controller", "learner"]
+
+TRIAL_COLUMNS = ["experiment_id", "body", "controller", "learner", "run", "number", "fitness"]
+RETEST_METRICS = ("fitness", "d_dir", "d_dev")
+RETEST_COLUMNS = [
+    "experiment_id",
+    "body",
+    "controller",
+    "learner",
+    *(f"original_{m}" for m in RETEST_METRICS),
+    *(f"noisy_{m}" for m in RETEST_METRICS),
+]
+
+
+@dataclass(frozen=True, slots=True)
+class TrialRow:
+    """One finished trial of one experiment."""
+
+    experiment_id: Hashable
+    body: str
+    controller: str
+    learner: str
+    run: int
+    number: int
+    fitness: float
+
+
+@dataclass(frozen=True, slots=True)
+class RetestRow:
+    """One experiment's best trial, replayed without and with noise."""
+
+    experiment_id: Hashable
+    body: str
+    controller: str
+    learner: str
+    original_fitness: float
+    original_d_dir: float
+    original_d_dev: float
+    noisy_fitness: float
+    noisy_d_dir: float
+    noisy_d_dev: float
+    run: int | None = None
+
+
+TrialRows: TypeAlias = pd.DataFrame | Iterable[TrialRow | Mapping[str, Any]]
+RetestRows: TypeAlias = pd.DataFrame | Iterable[RetestRow | Mapping[str, Any]]
+TrialsTotal: TypeAlias = Mapping[Hashable, int] | int | None
+
+GroupKey: TypeAlias = tuple[str, str, str]
+"""(body, controller, learner): the unit the curves and statistics aggregate over."""
+
+Condition: TypeAlias = tuple[str, str]
+"""(controller, learner): what is compared within a body and, paired, across bodies."""
+
+
+def _frame(rows: Any, columns: list[str], kind: str) -> pd.DataFrame:
+    if isinstance(rows, pd.DataFrame):
+        frame = rows
+    else:
+        records = [dataclasses.asdict(r) if dataclasses.is_dataclass(r) else dict(r) for r in rows]
+        frame = pd.DataFrame.from_records(records) if records else pd.DataFrame(columns=columns)
+    missing = [c for c in columns if c not in frame.columns]
+    if missing:
+        raise ValueError(f"{kind} rows lack the columns {missing}")
+    return frame
+
+
+def trial_frame(rows: TrialRows) -> pd.DataFrame:
+    """Validated trial rows as a DataFrame sorted by experiment and trial number.
+
+    Rows whose fitness is missing or not finite are dropped (a failed trial has no
+    fitness to average). Raises ValueError on a missing column, a trial number below 1,
+    a duplicated (experiment_id, number) or an experiment whose body, controller,
+    learner or run differs between its rows.
+    """
+    frame = _frame(rows, TRIAL_COLUMNS, "trial")[TRIAL_COLUMNS].copy()
+    frame["fitness"] = pd.to_numeric(frame["fitness"], errors="coerce").astype(float)
+    frame = frame[np.isfinite(frame["fitness"].to_numpy())]
+    frame["number"] = frame["number"].astype(int)
+    frame["run"] = frame["run"].astype(int)
+    for col in GROUP_COLUMNS:
+        frame[col] = frame[col].astype(str)
+    if (frame["number"] < 1).any():
+        raise ValueError("trial numbers are 1-based")
+    if frame.duplicated(["experiment_id", "number"]).any():
+        raise ValueError("a trial number appears twice in one experiment")
+    per_exp = frame.groupby("experiment_id", sort=False)[[*GROUP_COLUMNS, "run"]].nunique()
+    if (per_exp > 1).any(axis=None):
+        raise ValueError("an experiment's rows disagree on body, controller, learner or run")
+    return frame.sort_values(["experiment_id", "number"], kind="stable").reset_index(drop=True)
+
+
+def retest_frame(rows: RetestRows) -> pd.DataFrame:
+    """Validated retest rows as a DataFrame; rows with a non-finite value are dropped."""
+    frame = _frame(rows, RETEST_COLUMNS, "retest")
+    keep = RETEST_COLUMNS + (["run"] if "run" in frame.columns else [])
+    frame = frame[keep].copy()
+    values = [c for c in RETEST_COLUMNS if c.startswith(("original_", "noisy_"))]
+    for col in values:
+        frame[col] = pd.to_numeric(frame[col], errors="coerce").astype(float)
+    for col in GROUP_COLUMNS:
+        frame[col] = frame[col].astype(str)
+    frame = frame[np.isfinite(frame[values].to_numpy()).all(axis=1)]
+    if frame["experiment_id"].duplicated().any():
+        raise ValueError("an experiment is retested twice")
+    return frame.reset_index(drop=True)
+
+
+@dataclass(frozen=True)
+class Completeness:
+    """Whether every experiment has all its trials; the partial ones are listed."""
+
+    partial: bool
+    experiments: int
+    incomplete: list[dict[str, Any]]
+
+    def to_dict(self) -> dict[str, Any]:
+        from .jsonsafe import fields_dict
+
+        return fields_dict(self)
+
+
+def completeness(frame: pd.DataFrame, trials_total: TrialsTotal) -> Completeness:
+    """Compare each experiment's trial count with its total (``None``: no total known).
+
+    An experiment named in ``trials_total`` but without any row is incomplete too.
+    """
+    have = frame.groupby("experiment_id", sort=False)["number"].size()
+    if trials_total is None:
+        totals: dict[Hashable, int] = {}
+    elif isinstance(trials_total, (int, np.integer)):
+        totals = {e: int(trials_total) for e in have.index}
+    else:
+        totals = {e: int(t) for e, t in trials_total.items()}
+    incomplete = []
+    for exp, total in totals.items():
+        n = int(have.get(exp, 0))
+        if n < total:
+            incomplete.append({"experiment_id": exp, "trials": n, "trials_total": total})
+    experiments = len(set(have.index) | set(totals))
+    return Completeness(partial=bool(incomplete), experiments=experiments, incomplete=incomplete)
+
+
+def _rank(value: str, order: tuple[str, ...]) -> tuple[int, str]:
+    return (order.index(value), "") if value in order else (len(order), value)
+
+
+def body_sort_key(body: str) -> tuple[int, str]:
+    """The thesis' bodies in its order (Spider ... 6677), any other body after, by name."""
+    plain = "".join(ch for ch in body.lower() if ch.isalnum())
+    return (BODY_ORDER.index(plain), "") if plain in BODY_ORDER else (len(BODY_ORDER), body)
+
+
+def condition_sort_key(condition: Condition) -> tuple[Any, ...]:
+    """(controller, learner) in the thesis' order: open-loop, IMC vanilla, IMC reservoir."""
+    return (_rank(condition[0], CONTROLLER_ORDER), _rank(condition[1], LEARNER_ORDER))
+
+
+def group_sort_key(key: GroupKey) -> tuple[Any, ...]:
+    """By body, then by condition, both in the thesis' order."""
+    return (body_sort_key(key[0]), condition_sort_key((key[1], key[2])))

@@ -1,0 +1,266 @@
+"""The statistical tests of thesis section 3.4, guarded for small or degenerate samples.
+
+Every test returns either its result or :class:`NotEnoughData` with a reason, never
+NaN and never an exception, so an endpoint can show a half-finished grid.
+
+Conventions (the thesis names the tests, not every formula):
+
+* independent t-test: Student's, equal variances (as the thesis), df = n_a + n_b - 2;
+* Cohen's d (independent): (mean_a - mean_b) / pooled SD, pooled SD =
+  sqrt(((n_a - 1) var_a + (n_b - 1) var_b) / (n_a + n_b - 2)), variances with ddof=1;
+* paired t-test: over pairs (a_i, b_i), df = n - 1;
+* Cohen's d (paired, often written d_z): mean(a - b) / sd(a - b, ddof=1);
+* F-test of variances: F = var_a / var_b, df = (n_a - 1, n_b - 1), two-sided
+  p = 2 * min(P(F' <= F), P(F' >= F)), capped at 1;
+* Shapiro-Wilk: needs n >= 3.
+
+d keeps its sign (positive: a larger than b). A group with n < 2 or zero variance
+makes the tests that involve it "not enough data" (a t or an F of a constant sample
+is not a measurement of a spread); for the paired tests it is the differences that
+need n >= 2 and a non-zero spread.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import stats as sps
+
+from .jsonsafe import fields_dict
+
+NOT_ENOUGH_DATA = "not enough data"
+
+
+@dataclass(frozen=True)
+class NotEnoughData:
+    """A statistic that cannot be computed from the data at hand, and why."""
+
+    reason: str
+    status: str = NOT_ENOUGH_DATA
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"status": self.status, "reason": self.reason}
+
+
+@dataclass(frozen=True)
+class Summary:
+    """n, mean and sample SD (ddof=1; None below two values) of one group."""
+
+    n: int
+    mean: float | None
+    std: float | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return fields_dict(self)
+
+
+@dataclass(frozen=True)
+class TTest:
+    """A t-test result; ``stars`` is "", "*" (p < 0.05) or "**" (p < 0.01)."""
+
+    t: float
+    df: int
+    p: float
+    stars: str
+    status: str = "ok"
+
+    def to_dict(self) -> dict[str, Any]:
+        return fields_dict(self)
+
+
+@dataclass(frozen=True)
+class EffectSize:
+    """Cohen's d (see the module docstring for the independent and paired forms)."""
+
+    d: float
+    status: str = "ok"
+
+    def to_dict(self) -> dict[str, Any]:
+        return fields_dict(self)
+
+
+@dataclass(frozen=True)
+class FTest:
+    """F-test of equal variances, F = var_a / var_b, two-sided p."""
+
+    f: float
+    df1: int
+    df2: int
+    p: float
+    status: str = "ok"
+
+    def to_dict(self) -> dict[str, Any]:
+        return fields_dict(self)
+
+
+@dataclass(frozen=True)
+class ShapiroWilk:
+    """Shapiro-Wilk test of normality of one group."""
+
+    w: float
+    p: float
+    status: str = "ok"
+
+    def to_dict(self) -> dict[str, Any]:
+        return fields_dict(self)
+
+
+def stars(p: float | None) -> str:
+    """Significance stars as in the thesis' figures: ** p < 0.01, * p < 0.05."""
+    if p is None or not np.isfinite(p):
+        return ""
+    if p < 0.01:
+        return "**"
+    if p < 0.05:
+        return "*"
+    return ""
+
+
+def _array(values: Any) -> np.ndarray:
+    return np.asarray(values, dtype=float).ravel()
+
+
+def _constant(x: np.ndarray) -> bool:
+    return bool(x.size) and bool(np.all(x == x[0]))
+
+
+def _check_groups(**groups: np.ndarray) -> NotEnoughData | None:
+    for name, x in groups.items():
+        if x.size < 2:
+            return NotEnoughData(f"group {name} has n={x.size} (needs n >= 2)")
+        if _constant(x):
+            return NotEnoughData(f"group {name} has zero variance")
+    return None
+
+
+def summary(values: Any) -> Summary:
+    """n, mean and SD of a sample (mean None when empty, SD None when n < 2)."""
+    x = _array(values)
+    mean = float(np.mean(x)) if x.size else None
+    std = float(np.std(x, ddof=1)) if x.size >= 2 else None
+    return Summary(n=int(x.size), mean=mean, std=std)
+
+
+def independent_t(a: Any, b: Any) -> TTest | NotEnoughData:
+    """Student's independent-samples t-test (equal variances), a minus b."""
+    xa, xb = _array(a), _array(b)
+    if (bad := _check_groups(a=xa, b=xb)) is not None:
+        return bad
+    res = sps.ttest_ind(xa, xb, equal_var=True)
+    p = float(res.pvalue)
+    return TTest(t=float(res.statistic), df=int(xa.size + xb.size - 2), p=p, stars=stars(p))
+
+
+def cohens_d(a: Any, b: Any) -> EffectSize | NotEnoughData:
+    """Cohen's d with the pooled SD, (mean_a - mean_b) / s_pooled."""
+    xa, xb = _array(a), _array(b)
+    if (bad := _check_groups(a=xa, b=xb)) is not None:
+        return bad
+    na, nb = xa.size, xb.size
+    pooled = np.sqrt(
+        ((na - 1) * np.var(xa, ddof=1) + (nb - 1) * np.var(xb, ddof=1)) / (na + nb - 2)
+    )
+    return EffectSize(d=float((np.mean(xa) - np.mean(xb)) / pooled))
+
+
+def _diffs(a: Any, b: Any) -> np.ndarray | NotEnoughData:
+    xa, xb = _array(a), _array(b)
+    if xa.size != xb.size:
+        raise ValueError("paired samples must have the same length")
+    diff = xa - xb
+    if diff.size < 2:
+        return NotEnoughData(f"{diff.size} pair(s) (needs >= 2)")
+    if _constant(diff):
+        return NotEnoughData("the paired differences have zero variance")
+    return diff
+
+
+def paired_t(a: Any, b: Any) -> TTest | NotEnoughData:
+    """Paired-samples t-test over (a_i, b_i), a minus b, df = n - 1."""
+    diff = _diffs(a, b)
+    if isinstance(diff, NotEnoughData):
+        return diff
+    res = sps.ttest_rel(_array(a), _array(b))
+    p = float(res.pvalue)
+    return TTest(t=float(res.statistic), df=int(diff.size - 1), p=p, stars=stars(p))
+
+
+def paired_d(a: Any, b: Any) -> EffectSize | NotEnoughData:
+    """Cohen's d for paired samples: mean of the differences / their SD (ddof=1)."""
+    diff = _diffs(a, b)
+    if isinstance(diff, NotEnoughData):
+        return diff
+    return EffectSize(d=float(np.mean(diff) / np.std(diff, ddof=1)))
+
+
+def shapiro(values: Any) -> ShapiroWilk | NotEnoughData:
+    """Shapiro-Wilk normality test; needs n >= 3 and a non-constant sample."""
+    x = _array(values)
+    if x.size < 3:
+        return NotEnoughData(f"n={x.size} (Shapiro-Wilk needs n >= 3)")
+    if _constant(x):
+        return NotEnoughData("zero variance")
+    res = sps.shapiro(x)
+    return ShapiroWilk(w=float(res.statistic), p=float(res.pvalue))
+
+
+def f_test(a: Any, b: Any) -> FTest | NotEnoughData:
+    """Two-sided F-test of equal variances, F = var_a / var_b."""
+    xa, xb = _array(a), _array(b)
+    if (bad := _check_groups(a=xa, b=xb)) is not None:
+        return bad
+    f = float(np.var(xa, ddof=1) / np.var(xb, ddof=1))
+    df1, df2 = int(xa.size - 1), int(xb.size - 1)
+    p = float(min(1.0, 2.0 * min(sps.f.cdf(f, df1, df2), sps.f.sf(f, df1, df2))))
+    return FTest(f=f, df1=df1, df2=df2, p=p)
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Two independent samples compared as the thesis does within one body."""
+
+    a: Summary
+    b: Summary
+    t_test: TTest | NotEnoughData
+    cohens_d: EffectSize | NotEnoughData
+    shapiro_a: ShapiroWilk | NotEnoughData
+    shapiro_b: ShapiroWilk | NotEnoughData
+    f_test: FTest | NotEnoughData
+
+    def to_dict(self) -> dict[str, Any]:
+        return fields_dict(self)
+
+
+def compare_independent(a: Any, b: Any) -> Comparison:
+    """t-test, Cohen's d, Shapiro-Wilk of each sample and the F-test, in one go."""
+    return Comparison(
+        a=summary(a),
+        b=summary(b),
+        t_test=independent_t(a, b),
+        cohens_d=cohens_d(a, b),
+        shapiro_a=shapiro(a),
+        shapiro_b=shapiro(b),
+        f_test=f_test(a, b),
+    )
+
+
+@dataclass(frozen=True)
+class PairedComparison:
+    """Two paired samples (one value per body) compared with a paired t-test."""
+
+    a: Summary
+    b: Summary
+    t_test: TTest | NotEnoughData
+    cohens_d: EffectSize | NotEnoughData
+
+    def to_dict(self) -> dict[str, Any]:
+        return fields_dict(self)
+
+
+def compare_paired(a: Any, b: Any) -> PairedComparison:
+    """Paired t-test and paired Cohen's d, with the summaries of both samples."""
+    return PairedComparison(
+        a=summary(a), b=summary(b), t_test=paired_t(a, b), cohens_d=paired_d(a, b)
+    )
