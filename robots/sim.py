@@ -1,0 +1,176 @@
+"""One trial's physics: reset, command, read, score. No Python per physics step.
+
+A ``Simulation`` owns one MuJoCo model and data for one body. ``step`` writes the
+servo targets once and advances MuJoCo one control period with ``mj_step(..., nstep)``
+(zero-order hold). ``reset`` puts the body back into the same settled state, bit for
+bit, so equal commands give equal trajectories.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from robots.body import Body
+from robots.fitness import directed_fitness
+from robots.mjcf import PhysicsParams, build_mjcf, hinge_joint_name
+
+SETTLE_SECONDS = 1.0
+"""Time the body is left under zero command before a trial starts, s."""
+
+
+@dataclass(frozen=True)
+class TrialOutcome:
+    """What a trial scores, and where it ended (m, m^2)."""
+
+    fitness: float
+    d_dir: float
+    d_dev: float
+    end_x: float
+    end_y: float
+    path_length: float
+
+
+class Simulation:
+    """A body in MuJoCo, driven by normalised servo commands.
+
+    Args:
+        body: the robot.
+        control_period: seconds each command is held (the thesis: 0.125).
+        timestep: the physics step, s; must divide the control period.
+        physics: other world settings (servo, floor friction); its timestep is replaced
+            by ``timestep``.
+        noise_sigma: std of Gaussian noise added to each normalised command.
+        noise_seed: seed of the noise generator (its own, so noise never disturbs any
+            other random stream).
+    """
+
+    def __init__(
+        self,
+        body: Body,
+        *,
+        control_period: float = 0.125,
+        timestep: float = 0.005,
+        physics: PhysicsParams | None = None,
+        noise_sigma: float = 0.0,
+        noise_seed: int | None = None,
+    ) -> None:
+        nstep = control_period / timestep
+        if timestep <= 0 or abs(nstep - round(nstep)) > 1e-9 or round(nstep) < 1:
+            raise ValueError(
+                f"timestep {timestep} must divide control_period {control_period} exactly"
+            )
+        base = physics or PhysicsParams()
+        self.physics = PhysicsParams(
+            timestep=timestep, gravity=base.gravity, floor_friction=base.floor_friction,
+            servo=base.servo, fixed_base=base.fixed_base,
+        )
+        self.body = body
+        self.control_period = control_period
+        self.nstep = int(round(nstep))
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(body, self.physics))
+        self.data = mujoco.MjData(self.model)
+        k = body.hinge_count
+        self.k = k
+        joints = [self.model.joint(hinge_joint_name(i)) for i in range(k)]
+        self._qpos_idx = np.array([j.qposadr[0] for j in joints])
+        self._qvel_idx = np.array([j.dofadr[0] for j in joints])
+        self._core = self.model.body("core").id
+        self._range = self.physics.servo.joint_range
+        self._settled: np.ndarray | None = None
+        self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        self.last_command = np.zeros(k)
+        self.set_noise(noise_sigma, noise_seed)
+        self.reset()
+
+    # -- noise -------------------------------------------------------------------------
+    def set_noise(self, sigma: float, seed: int | None = None) -> None:
+        """Actuator noise for the following steps: N(0, sigma) on each normalised command."""
+        if sigma < 0 or not math.isfinite(sigma):
+            raise ValueError(f"noise sigma must be >= 0, got {sigma}")
+        self.noise_sigma = float(sigma)
+        self._noise = np.random.default_rng(seed)
+
+    # -- trial -------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to the settled start: origin, zero command, time 0, path length 0."""
+        if self._settled is None:
+            mujoco.mj_resetData(self.model, self.data)
+            self.data.ctrl[:] = 0.0
+            settle = int(round(SETTLE_SECONDS / self.physics.timestep))
+            mujoco.mj_step(self.model, self.data, settle)
+            size = mujoco.mj_stateSize(self.model, self._state_spec)
+            self._settled = np.empty(size)
+            mujoco.mj_getState(self.model, self.data, self._settled, self._state_spec)
+        mujoco.mj_resetData(self.model, self.data)
+        mujoco.mj_setState(self.model, self.data, self._settled, self._state_spec)
+        self.data.time = 0.0
+        mujoco.mj_forward(self.model, self.data)
+        self.start_position = self.core_position()
+        self.start_heading = self.core_heading()
+        self._last_xy = self.start_position[:2].copy()
+        self.path_length = 0.0
+        self.last_command = np.zeros(self.k)
+
+    def step(self, command: np.ndarray) -> None:
+        """Hold one normalised command (k,) in [-1, 1] for one control period."""
+        u = np.asarray(command, dtype=np.float64)
+        if u.shape != (self.k,):
+            raise ValueError(f"command must have shape ({self.k},), got {u.shape}")
+        if self.noise_sigma > 0.0:
+            u = u + self._noise.normal(0.0, self.noise_sigma, self.k)
+        u = np.clip(u, -1.0, 1.0)
+        self.last_command = u
+        self.data.ctrl[:] = u * self._range
+        mujoco.mj_step(self.model, self.data, self.nstep)
+        xy = self.data.xpos[self._core, :2]
+        self.path_length += math.hypot(xy[0] - self._last_xy[0], xy[1] - self._last_xy[1])
+        self._last_xy = xy.copy()
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    # -- proprioception ----------------------------------------------------------------
+    def joint_angles(self) -> np.ndarray:
+        """Hinge angles (k,), rad."""
+        return self.data.qpos[self._qpos_idx].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        """Hinge angular velocities (k,), rad/s."""
+        return self.data.qvel[self._qvel_idx].copy()
+
+    def core_position(self) -> np.ndarray:
+        """The core's centre (3,), m."""
+        return self.data.xpos[self._core].copy()
+
+    def core_heading(self) -> float:
+        """Yaw of the core's forward (x) axis, rad."""
+        xmat = self.data.xmat[self._core]
+        return math.atan2(xmat[3], xmat[0])
+
+    def lowest_point(self) -> float:
+        """Lowest z of any robot geom's bounding box corner, m (floor at 0)."""
+        lowest = math.inf
+        for g in range(1, self.model.ngeom):
+            half = self.model.geom_size[g]
+            rot = self.data.geom_xmat[g].reshape(3, 3)
+            extent = np.abs(rot[2]) @ half
+            lowest = min(lowest, self.data.geom_xpos[g, 2] - extent)
+        return float(lowest)
+
+    def outcome(self, target_direction: float = 0.0) -> TrialOutcome:
+        """The trial's fitness (eq. 5-8) so far, with its end position and path length."""
+        end = self.core_position()
+        fit = directed_fitness(
+            (self.start_position[0], self.start_position[1]),
+            (end[0], end[1]),
+            self.start_heading,
+            target_direction,
+        )
+        return TrialOutcome(
+            fit.fitness, fit.d_dir, fit.d_dev, float(end[0]), float(end[1]), self.path_length
+        )
