@@ -1,0 +1,479 @@
+"""Data access: every query and state change the service makes, as plain functions.
+
+Every function takes an open :class:`~sqlalchemy.orm.Session` (from
+``Database.session()``) and leaves committing to it. State changes are compare-and-set
+(``UPDATE ... WHERE state IN (...)``): a function that changes a state returns whether
+it did, so two actors can never both move one experiment.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from sqlalchemy import and_, case, false, func, insert, or_, select, update
+from sqlalchemy.orm import Session
+
+from db.models import (
+    COMPLETED,
+    FAILED,
+    QUEUED,
+    RUNNING,
+    TRIAL_METRICS,
+    CustomBody,
+    Experiment,
+    Grid,
+    Retest,
+    Trial,
+    pack_params,
+    unpack_params,
+    utcnow,
+)
+
+# --------------------------------------------------------------------------- grids
+
+
+def create_grid(
+    session: Session,
+    *,
+    name: str,
+    seed: int,
+    spec: Mapping[str, Any],
+    experiments: Sequence[Mapping[str, Any]],
+) -> Grid:
+    """Adds a grid and its experiments (all ``queued``) and returns the grid (ids set)."""
+    now = utcnow()
+    grid = Grid(name=name, seed=seed, spec=dict(spec), created_at=now)
+    session.add(grid)
+    session.flush()
+    for e in experiments:
+        session.add(Experiment(grid_id=grid.id, state=QUEUED, queued_at=now, created_at=now, **e))
+    session.flush()
+    return grid
+
+
+def get_grid(session: Session, grid_id: int) -> Grid | None:
+    return session.get(Grid, grid_id)
+
+
+def list_grids(session: Session, *, offset: int = 0, limit: int = 100) -> tuple[list[Grid], int]:
+    count = session.scalar(select(func.count()).select_from(Grid)) or 0
+    rows = session.scalars(select(Grid).order_by(Grid.id).offset(offset).limit(limit)).all()
+    return list(rows), int(count)
+
+
+def grid_summary(session: Session, grid_id: int) -> dict[str, Any]:
+    """State counts and trial totals of one grid: ``{states, trials_done, trials_total}``."""
+    rows = session.execute(
+        select(
+            Experiment.state,
+            func.count(),
+            func.coalesce(func.sum(Experiment.trials_done), 0),
+            func.coalesce(func.sum(Experiment.trials_total), 0),
+        )
+        .where(Experiment.grid_id == grid_id)
+        .group_by(Experiment.state)
+    ).all()
+    states = {s: 0 for s in ("queued", "running", "completed", "failed", "cancelled")}
+    done = total = 0
+    for state, n, d, t in rows:
+        states[state] = int(n)
+        done += int(d)
+        total += int(t)
+    return {"states": states, "trials_done": done, "trials_total": total}
+
+
+def grid_experiment_ids(session: Session, grid_id: int) -> list[int]:
+    return list(
+        session.scalars(
+            select(Experiment.id).where(Experiment.grid_id == grid_id).order_by(Experiment.id)
+        )
+    )
+
+
+# --------------------------------------------------------------------- experiments
+
+
+def get_experiment(session: Session, experiment_id: int) -> Experiment | None:
+    return session.get(Experiment, experiment_id)
+
+
+def list_experiments(
+    session: Session,
+    *,
+    grid_id: int | None = None,
+    state: str | None = None,
+    offset: int = 0,
+    limit: int = 1000,
+) -> tuple[list[Experiment], int]:
+    cond = []
+    if grid_id is not None:
+        cond.append(Experiment.grid_id == grid_id)
+    if state is not None:
+        cond.append(Experiment.state == state)
+    where = and_(True, *cond)
+    count = session.scalar(select(func.count()).select_from(Experiment).where(where)) or 0
+    rows = session.scalars(
+        select(Experiment).where(where).order_by(Experiment.id).offset(offset).limit(limit)
+    ).all()
+    return list(rows), int(count)
+
+
+def queued_experiment_ids(session: Session, limit: int) -> list[int]:
+    """Queued experiments, oldest queue entry first (a resumed one keeps its place)."""
+    return list(
+        session.scalars(
+            select(Experiment.id)
+            .where(Experiment.state == QUEUED)
+            .order_by(Experiment.queued_at, Experiment.id)
+            .limit(limit)
+        )
+    )
+
+
+def experiment_states(session: Session, ids: Iterable[int]) -> dict[int, tuple[str, str | None]]:
+    """``{id: (state, run_token)}`` for the given experiments."""
+    ids = list(ids)
+    if not ids:
+        return {}
+    rows = session.execute(
+        select(Experiment.id, Experiment.state, Experiment.run_token).where(Experiment.id.in_(ids))
+    ).all()
+    return {i: (s, t) for i, s, t in rows}
+
+
+def transition(
+    session: Session,
+    experiment_id: int,
+    from_states: Sequence[str],
+    to_state: str,
+    **values: Any,
+) -> bool:
+    """Compare-and-set of an experiment's state; returns whether the row changed."""
+    res = session.execute(
+        update(Experiment)
+        .where(Experiment.id == experiment_id, Experiment.state.in_(list(from_states)))
+        .values(state=to_state, **values)
+        .execution_options(synchronize_session=False)
+    )
+    return res.rowcount == 1
+
+
+def requeue_running(session: Session) -> list[int]:
+    """Puts every ``running`` experiment back in the queue (service start-up)."""
+    ids = list(session.scalars(select(Experiment.id).where(Experiment.state == RUNNING)))
+    if ids:
+        session.execute(
+            update(Experiment)
+            .where(Experiment.id.in_(ids), Experiment.state == RUNNING)
+            .values(state=QUEUED, run_token=None)
+            .execution_options(synchronize_session=False)
+        )
+    return ids
+
+
+def claim(session: Session, experiment_id: int, token: str) -> bool:
+    """``queued -> running`` under a fresh launch token."""
+    return transition(
+        session,
+        experiment_id,
+        [QUEUED],
+        RUNNING,
+        run_token=token,
+        launches=Experiment.launches + 1,
+        started_at=utcnow(),
+    )
+
+
+def record_worker(
+    session: Session,
+    experiment_id: int,
+    token: str,
+    *,
+    node: str | None,
+    pid: int | None,
+    provenance: Mapping[str, Any] | None = None,
+) -> bool:
+    """Notes where the current launch runs, and merges the worker's provenance."""
+    exp = session.get(Experiment, experiment_id)
+    if exp is None or exp.run_token != token or exp.state != RUNNING:
+        return False
+    exp.worker_node = node
+    exp.worker_pid = pid
+    if provenance:
+        prov = dict(exp.provenance or {})
+        prov.update(provenance)
+        nodes = list(prov.get("nodes", []))
+        if node and node not in nodes:
+            nodes.append(node)
+        prov["nodes"] = nodes
+        exp.provenance = prov
+    return True
+
+
+def finish_stream(session: Session, experiment_id: int, token: str) -> str | None:
+    """A launch's stream ended normally: ``completed``, or back to ``queued`` if extended.
+
+    Returns the new state, or None if the launch was stale.
+    """
+    exp_done = select(Experiment.trials_done, Experiment.trials_total).where(
+        Experiment.id == experiment_id, Experiment.run_token == token, Experiment.state == RUNNING
+    )
+    row = session.execute(exp_done).first()
+    if row is None:
+        return None
+    done, total = row
+    now = utcnow()
+    if done >= total:
+        values: dict[str, Any] = {"finished_at": now, "reason": None}
+        new = COMPLETED
+    else:
+        values = {"queued_at": now}
+        new = QUEUED
+    res = session.execute(
+        update(Experiment)
+        .where(
+            Experiment.id == experiment_id,
+            Experiment.run_token == token,
+            Experiment.state == RUNNING,
+        )
+        .values(state=new, run_token=None, **values)
+        .execution_options(synchronize_session=False)
+    )
+    return new if res.rowcount == 1 else None
+
+
+def fail_or_retry(
+    session: Session, experiment_id: int, token: str, reason: str, *, max_retries: int
+) -> str | None:
+    """A launch died: back to ``queued`` while retries remain, else ``failed``.
+
+    Returns the new state, or None if the launch was stale (cancelled meanwhile).
+    """
+    exp = session.execute(
+        select(Experiment.failures).where(
+            Experiment.id == experiment_id,
+            Experiment.run_token == token,
+            Experiment.state == RUNNING,
+        )
+    ).first()
+    if exp is None:
+        return None
+    failures = int(exp[0]) + 1
+    now = utcnow()
+    if failures <= max_retries:
+        new, values = QUEUED, {"queued_at": now, "reason": f"retry {failures}: {reason}"}
+    else:
+        new, values = FAILED, {"finished_at": now, "reason": reason}
+    res = session.execute(
+        update(Experiment)
+        .where(
+            Experiment.id == experiment_id,
+            Experiment.run_token == token,
+            Experiment.state == RUNNING,
+        )
+        .values(state=new, run_token=None, failures=failures, **values)
+        .execution_options(synchronize_session=False)
+    )
+    return new if res.rowcount == 1 else None
+
+
+# -------------------------------------------------------------------------- trials
+
+_COMMIT_OK = "ok"
+_COMMIT_DUPLICATE = "duplicate"
+_COMMIT_STALE = "stale"
+_COMMIT_GAP = "gap"
+
+
+def _finite_or_none(x: Any) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def commit_trial(
+    session: Session, experiment_id: int, token: str, record: Mapping[str, Any]
+) -> str:
+    """Stores one trial record of the launch ``token`` (compare-and-set on the counter).
+
+    The experiment's row moves only if it is ``running`` under ``token`` and the record's
+    number is exactly ``trials_done + 1``; the newest checkpoint replaces the previous
+    one, which becomes ``checkpoint_before_best`` if this trial is the new best.
+
+    Args:
+        record: ``number``, ``params`` (floats), ``fitness``, the other metrics of
+            :data:`db.models.TRIAL_METRICS`, optional ``checkpoint`` (bytes) and any
+            further scalar fields (kept in ``extra``).
+
+    Returns:
+        ``"ok"``, ``"duplicate"`` (number already stored), ``"gap"`` (a number skipped)
+        or ``"stale"`` (not running under this token).
+    """
+    n = int(record["number"])
+    f = _finite_or_none(record.get("fitness"))
+    if f is None:
+        better = false()
+    else:
+        better = or_(Experiment.best_fitness.is_(None), Experiment.best_fitness < f)
+    res = session.execute(
+        update(Experiment)
+        .where(
+            Experiment.id == experiment_id,
+            Experiment.state == RUNNING,
+            Experiment.run_token == token,
+            Experiment.trials_done == n - 1,
+        )
+        .values(
+            trials_done=n,
+            checkpoint_before_best=case(
+                (better, Experiment.checkpoint_last), else_=Experiment.checkpoint_before_best
+            ),
+            best_trial=case((better, n), else_=Experiment.best_trial),
+            best_fitness=case((better, f), else_=Experiment.best_fitness),
+            checkpoint_last=record.get("checkpoint"),
+        )
+        .execution_options(synchronize_session=False)
+    )
+    if res.rowcount != 1:
+        row = session.execute(
+            select(Experiment.state, Experiment.run_token, Experiment.trials_done).where(
+                Experiment.id == experiment_id
+            )
+        ).first()
+        if row is None or row[0] != RUNNING or row[1] != token:
+            return _COMMIT_STALE
+        return _COMMIT_DUPLICATE if n <= row[2] else _COMMIT_GAP
+    values = {k: _finite_or_none(record.get(k)) for k in TRIAL_METRICS}
+    values["fitness"] = f
+    known = set(TRIAL_METRICS) | {"number", "params", "checkpoint"}
+    extra = {
+        k: v
+        for k, v in record.items()
+        if k not in known and (v is None or isinstance(v, (int, float, str, bool)))
+    }
+    session.execute(
+        insert(Trial).values(
+            experiment_id=experiment_id,
+            number=n,
+            params=pack_params(record.get("params") or ()),
+            extra=extra or None,
+            **values,
+        )
+    )
+    return _COMMIT_OK
+
+
+def trial_rows(
+    session: Session, experiment_id: int, *, offset: int = 0, limit: int | None = None
+) -> list[dict[str, Any]]:
+    """Trials of one experiment in order, as flat dicts (``params`` as a float list)."""
+    cols = [Trial.number, Trial.params, *(getattr(Trial, k) for k in TRIAL_METRICS), Trial.extra]
+    q = select(*cols).where(Trial.experiment_id == experiment_id).order_by(Trial.number)
+    if offset:
+        q = q.offset(offset)
+    if limit is not None:
+        q = q.limit(limit)
+    out = []
+    for row in session.execute(q):
+        d = {"number": row.number}
+        for k in TRIAL_METRICS:
+            d[k] = getattr(row, k)
+        if row.extra:
+            d.update(row.extra)
+        d["params"] = unpack_params(row.params)
+        out.append(d)
+    return out
+
+
+def trial_history(session: Session, experiment_id: int) -> list[tuple[list[float], float | None]]:
+    """``(params, fitness)`` of every stored trial, in order: what a resume feeds back."""
+    rows = session.execute(
+        select(Trial.params, Trial.fitness)
+        .where(Trial.experiment_id == experiment_id)
+        .order_by(Trial.number)
+    ).all()
+    return [(unpack_params(p), f) for p, f in rows]
+
+
+def trial_numbers(session: Session, experiment_id: int) -> list[int]:
+    return list(
+        session.scalars(
+            select(Trial.number).where(Trial.experiment_id == experiment_id).order_by(Trial.number)
+        )
+    )
+
+
+def grid_fitness_rows(session: Session, grid_id: int) -> list[tuple[int, int, float | None]]:
+    """``(experiment_id, number, fitness)`` of every trial of a grid, ordered.
+
+    Served from the covering index ``ix_trials_curve``; the input of learning curves.
+    """
+    q = (
+        select(Trial.experiment_id, Trial.number, Trial.fitness)
+        .join(Experiment, Experiment.id == Trial.experiment_id)
+        .where(Experiment.grid_id == grid_id)
+        .order_by(Trial.experiment_id, Trial.number)
+    )
+    return [tuple(r) for r in session.execute(q).all()]
+
+
+def grid_best_so_far(session: Session, grid_id: int) -> dict[int, list[float | None]]:
+    """Best-so-far fitness per experiment of a grid, trial 1..n: ``{experiment_id: curve}``."""
+    curves: dict[int, list[float | None]] = {}
+    best: dict[int, float | None] = {}
+    for eid, _n, f in grid_fitness_rows(session, grid_id):
+        cur = best.get(eid)
+        if f is not None and (cur is None or f > cur):
+            cur = f
+        best[eid] = cur
+        curves.setdefault(eid, []).append(cur)
+    return curves
+
+
+# -------------------------------------------------------------------------- bodies
+
+
+def add_body(
+    session: Session,
+    *,
+    name: str,
+    yaml_text: str,
+    hinge_count: int | None = None,
+    mjcf_sha256: str | None = None,
+) -> CustomBody:
+    body = CustomBody(
+        name=name, yaml_text=yaml_text, hinge_count=hinge_count, mjcf_sha256=mjcf_sha256
+    )
+    session.add(body)
+    session.flush()
+    return body
+
+
+def get_body(session: Session, name: str) -> CustomBody | None:
+    return session.get(CustomBody, name)
+
+
+def list_custom_bodies(session: Session) -> list[CustomBody]:
+    return list(session.scalars(select(CustomBody).order_by(CustomBody.name)))
+
+
+# ------------------------------------------------------------------------- retests
+
+
+def add_retest(session: Session, **values: Any) -> Retest:
+    r = Retest(**values)
+    session.add(r)
+    session.flush()
+    return r
+
+
+def list_retests(
+    session: Session, *, experiment_ids: Iterable[int] | None = None
+) -> list[Retest]:
+    q = select(Retest).order_by(Retest.experiment_id, Retest.id)
+    if experiment_ids is not None:
+        q = q.where(Retest.experiment_id.in_(list(experiment_ids)))
+    return list(session.scalars(q))
