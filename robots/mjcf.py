@@ -134,9 +134,13 @@ def build_mjcf(body: Body, params: PhysicsParams | None = None) -> str:
     return "\n".join(
         [
             f"<mujoco model={quoteattr(body.name)}>",
+            '  <compiler angle="radian" autolimits="true"/>',
             f'  <option timestep="{params.timestep}" gravity="0 0 {params.gravity}" '
             'integrator="implicitfast"/>',
             '  <visual><global offwidth="1280" offheight="960"/></visual>',
+            # Contacts twice as stiff as MuJoCo's default (time constant 2 timesteps):
+            # slammed boxes otherwise sink up to 9 mm into the floor.
+            f'  <default><geom solref="{2 * params.timestep:.6f} 1"/></default>',
             "  <asset>",
             '    <texture name="grid" type="2d" builtin="checker" rgb1=".82 .84 .86" '
             'rgb2=".72 .74 .77" width="300" height="300"/>',
