@@ -1,0 +1,127 @@
+"""The description of one experiment, validated before anything runs."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from workers.controllers import CONTROLLERS, IMC_OPTION_KEYS
+from workers.controllers.imc import IMCConfig
+from workers.cpg import COUPLINGS, INTEGRATORS
+from workers.learners import LEARNERS
+from workers.learners.bo import BOOptions
+
+CPG_OPTION_KEYS = ("coupling", "integrator")
+CONTROL_PERIOD = 0.125
+"""Seconds between controller updates (the thesis' sampling period)."""
+
+
+@dataclass(frozen=True)
+class ExperimentSpec:
+    """One learning experiment.
+
+    Attributes:
+        body: builtin body name (spider, gecko, snake, babyA, babyB, 6677) or a YAML path.
+        controller: ``open_loop``, ``imc_vanilla`` or ``imc_reservoir``.
+        learner: ``bo`` or ``random``.
+        seed: the experiment's seed; every random stream derives from it.
+        trials: number of trials.
+        trial_seconds: simulated seconds per trial (a multiple of 0.125 s).
+        learner_options: see :class:`workers.learners.bo.BOOptions` (thesis defaults).
+        controller_options: IMC options (``init``: default | thesis, ``lr``, ``beta1``,
+            ``beta2``, ``eps``, ``weight_decay``, ``impl``: fast | torch) and CPG options
+            (``coupling``: antisymmetric | symmetric, ``integrator``: heun | exact).
+        target_direction: target direction relative to the initial heading, rad.
+        body_yaml: a custom body's YAML text; when given it overrides ``body``.
+        noise_sigma: actuator noise std on the normalised command during learning
+            (0 in the thesis' experiments).
+    """
+
+    body: str
+    controller: str
+    learner: str = "bo"
+    seed: int = 0
+    trials: int = 300
+    trial_seconds: float = 60.0
+    learner_options: dict[str, Any] = field(default_factory=dict)
+    controller_options: dict[str, Any] = field(default_factory=dict)
+    target_direction: float = 0.0
+    body_yaml: str | None = None
+    noise_sigma: float = 0.0
+
+    @property
+    def control_steps(self) -> int:
+        """Control updates per trial."""
+        return int(round(self.trial_seconds / CONTROL_PERIOD))
+
+    def validate(self) -> ExperimentSpec:
+        """Check every field; returns self.
+
+        Raises:
+            ValueError: naming the first bad field.
+        """
+        if self.body_yaml is None and (not isinstance(self.body, str) or not self.body.strip()):
+            raise ValueError("body must be a body name or path (or give body_yaml)")
+        if self.body_yaml is not None and not isinstance(self.body_yaml, str):
+            raise ValueError("body_yaml must be YAML text or None")
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+        if self.learner not in LEARNERS:
+            raise ValueError(f"learner must be one of {LEARNERS}, got {self.learner!r}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if not isinstance(self.trials, int) or isinstance(self.trials, bool) or self.trials < 1:
+            raise ValueError(f"trials must be an integer >= 1, got {self.trials!r}")
+        ts = self.trial_seconds
+        if not isinstance(ts, int | float) or not math.isfinite(ts) or ts <= 0:
+            raise ValueError(f"trial_seconds must be a positive number, got {ts!r}")
+        if abs(ts / CONTROL_PERIOD - round(ts / CONTROL_PERIOD)) > 1e-9:
+            raise ValueError(f"trial_seconds must be a multiple of {CONTROL_PERIOD}, got {ts}")
+        td = self.target_direction
+        if not isinstance(td, int | float) or not math.isfinite(td):
+            raise ValueError(f"target_direction must be a finite number, got {td!r}")
+        ns = self.noise_sigma
+        if not isinstance(ns, int | float) or not math.isfinite(ns) or ns < 0:
+            raise ValueError(f"noise_sigma must be a number >= 0, got {ns!r}")
+        if not isinstance(self.learner_options, dict):
+            raise ValueError("learner_options must be a mapping")
+        try:
+            BOOptions.from_dict(self.learner_options)
+        except TypeError as exc:
+            raise ValueError(f"learner_options: {exc}") from None
+        self._validate_controller_options()
+        return self
+
+    def _validate_controller_options(self) -> None:
+        opts = self.controller_options
+        if not isinstance(opts, dict):
+            raise ValueError("controller_options must be a mapping")
+        known = set(CPG_OPTION_KEYS) | set(IMC_OPTION_KEYS)
+        bad = sorted(set(opts) - known)
+        if bad:
+            raise ValueError(f"unknown controller_options {bad}; known: {sorted(known)}")
+        if opts.get("coupling", "antisymmetric") not in COUPLINGS:
+            raise ValueError(f"controller_options.coupling must be one of {COUPLINGS}")
+        if opts.get("integrator", "heun") not in INTEGRATORS:
+            raise ValueError(f"controller_options.integrator must be one of {INTEGRATORS}")
+        if opts.get("impl", "fast") not in ("fast", "torch"):
+            raise ValueError("controller_options.impl must be 'fast' or 'torch'")
+        imc = {k: v for k, v in opts.items() if k in IMC_OPTION_KEYS and k != "impl"}
+        try:
+            IMCConfig(**imc).validate()
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"controller_options: {exc}") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able data."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ExperimentSpec:
+        """Inverse of :meth:`to_dict`; unknown keys raise ValueError."""
+        known = set(cls.__dataclass_fields__)
+        bad = sorted(set(data) - known)
+        if bad:
+            raise ValueError(f"unknown experiment fields {bad}")
+        return cls(**data)
