@@ -7,11 +7,20 @@ values (no NaN, no infinity), so an endpoint can return it as it is.
 
 from .curves import Curve, CurvesResult, learning_curves
 from .endvalues import EndValueStats, end_value_stats
+from .figures import (
+    FIGURE_NAMES,
+    curves_figure,
+    end_values_figure,
+    render_figure,
+    retest_figure,
+)
+from .report import markdown_to_html, report_html, report_markdown
 from .retest import RetestAnalysis, retest_analysis
 from .rows import RetestRow, TrialRow
 from .stattests import NOT_ENOUGH_DATA, NotEnoughData
 
 __all__ = [
+    "FIGURE_NAMES",
     "NOT_ENOUGH_DATA",
     "Curve",
     "CurvesResult",
@@ -20,7 +29,14 @@ __all__ = [
     "RetestAnalysis",
     "RetestRow",
     "TrialRow",
+    "curves_figure",
     "end_value_stats",
+    "end_values_figure",
     "learning_curves",
+    "markdown_to_html",
+    "render_figure",
+    "report_html",
+    "report_markdown",
     "retest_analysis",
+    "retest_figure",
 ]

@@ -15,6 +15,7 @@ Conventions (the thesis names the tests, not every formula):
 * Shapiro-Wilk: needs n >= 3.
 
 d keeps its sign (positive: a larger than b). A group with n < 2 or zero variance
+(range within 1e-10 of the magnitude of its values)
 makes the tests that involve it "not enough data" (a t or an F of a constant sample
 is not a measurement of a spread); for the paired tests it is the differences that
 need n >= 2 and a non-zero spread.
@@ -122,8 +123,15 @@ def _array(values: Any) -> np.ndarray:
     return np.asarray(values, dtype=float).ravel()
 
 
+ZERO_SPREAD_RTOL = 1e-10
+
+
 def _constant(x: np.ndarray) -> bool:
-    return bool(x.size) and bool(np.all(x == x[0]))
+    """No spread, up to rounding: the range is within 1e-10 of the values' magnitude
+    (x - y of two constants is rarely exactly constant in floating point)."""
+    if not x.size:
+        return False
+    return bool(np.ptp(x) <= ZERO_SPREAD_RTOL * np.max(np.abs(x)))
 
 
 def _check_groups(**groups: np.ndarray) -> NotEnoughData | None:
