@@ -152,6 +152,17 @@ class Simulation:
         xmat = self.data.xmat[self._core]
         return math.atan2(xmat[3], xmat[0])
 
+    def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned box (min xyz, max xyz) around every robot geom now, m."""
+        lo = np.full(3, np.inf)
+        hi = np.full(3, -np.inf)
+        for g in range(1, self.model.ngeom):
+            rot = self.data.geom_xmat[g].reshape(3, 3)
+            extent = np.abs(rot) @ self.model.geom_size[g]
+            lo = np.minimum(lo, self.data.geom_xpos[g] - extent)
+            hi = np.maximum(hi, self.data.geom_xpos[g] + extent)
+        return lo, hi
+
     def lowest_point(self) -> float:
         """Lowest z of any robot geom's bounding box corner, m (floor at 0)."""
         lowest = math.inf

@@ -1,0 +1,2 @@
+def register(subs):  # placeholder replaced below
+    pass

@@ -1,0 +1,67 @@
+"""Bodies as the service and its clients see them: summaries, MJCF, validation, pictures.
+
+The one door from the clients (api/) to robots/: the layering keeps api/ off the physics.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+from robots.body import Body, BodyError, builtin_body_names, load_body, parse_body_yaml
+from robots.mjcf import build_mjcf, mjcf_hash
+from robots.sim import Simulation
+
+__all__ = [
+    "Body",
+    "BodyError",
+    "body_from",
+    "body_mjcf",
+    "builtin_body_names",
+    "describe_body",
+    "list_bodies",
+    "render_body_png",
+    "validate_body_text",
+]
+
+
+def body_from(name: str, yaml_text: str | None = None) -> Body:
+    """A builtin body by name, a body file by path, or a custom body from its YAML text."""
+    if yaml_text is not None:
+        return parse_body_yaml(yaml_text, default_name=name)
+    return load_body(name)
+
+
+def describe_body(body: Body) -> dict[str, Any]:
+    """Counts, mass, bounding box (settled, m) and MJCF hash of a body."""
+    sim = Simulation(body)
+    lo, hi = sim.bounding_box()
+    return {
+        **body.summary(),
+        "bounding_box": {"min": [round(float(v), 4) for v in lo],
+                         "max": [round(float(v), 4) for v in hi],
+                         "size": [round(float(v), 4) for v in hi - lo]},
+        "mjcf_sha256": mjcf_hash(body),
+    }
+
+
+def list_bodies() -> list[dict[str, Any]]:
+    """Summaries of the builtin bodies, in the thesis' order."""
+    return [load_body(name).summary() for name in builtin_body_names()]
+
+
+def body_mjcf(body: Body) -> str:
+    return build_mjcf(body)
+
+
+def validate_body_text(text: str, default_name: str = "custom") -> Body:
+    """Parse and validate a body file; raises BodyError naming the offending module."""
+    return parse_body_yaml(text, default_name=default_name)
+
+
+def render_body_png(body: Body, width: int = 640, height: int = 480) -> bytes:
+    """A picture of the settled body, rendered offscreen (MUJOCO_GL, default egl)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from robots.render import png_bytes, render_frame
+
+    return png_bytes(render_frame(Simulation(body), width=width, height=height))
