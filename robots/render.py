@@ -18,11 +18,12 @@ from robots.sim import Simulation
 def _camera(sim: Simulation, distance: float | None = None) -> mujoco.MjvCamera:
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    extent = max(0.25, float(np.max(np.abs(sim.data.geom_xpos[1:, :2]))) * 2.0)
-    cam.distance = distance or 1.6 * extent
+    lo, hi = sim.bounding_box()
+    extent = max(0.3, float(np.max(hi - lo)))
+    cam.distance = distance or 1.3 * extent
     cam.azimuth = 135.0
     cam.elevation = -35.0
-    cam.lookat[:] = sim.core_position()
+    cam.lookat[:] = (lo + hi) / 2
     return cam
 
 
@@ -38,10 +39,11 @@ def frames(sim: Simulation, commands: Iterator[np.ndarray], every: int = 2,
     """Frames of a trial driven by ``commands``, one for every ``every`` control periods."""
     with mujoco.Renderer(sim.model, height=height, width=width) as renderer:
         cam = _camera(sim)
+        offset = cam.lookat - sim.core_position()
         for n, u in enumerate(commands):
             sim.step(u)
             if n % every == 0:
-                cam.lookat[:] = sim.core_position()
+                cam.lookat[:] = sim.core_position() + offset
                 renderer.update_scene(sim.data, camera=cam)
                 yield renderer.render().copy()
 
