@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import pandas as pd
+
 from .comparisons import BodyComparison, GroupedComparison, GroupValues, analyse_conditions
 from .jsonsafe import fields_dict, json_safe
 from .rows import (
@@ -87,7 +89,7 @@ def retest_analysis(rows: RetestRows) -> RetestAnalysis:
             body=r["body"],
             controller=r["controller"],
             learner=r["learner"],
-            run=int(r["run"]) if has_run and r["run"] == r["run"] else None,
+            run=int(r["run"]) if has_run and pd.notna(r["run"]) else None,
             original={m: float(r[f"original_{m}"]) for m in RETEST_METRICS},
             noisy={m: float(r[f"noisy_{m}"]) for m in RETEST_METRICS},
             delta={m: float(r[f"delta_{m}"]) for m in RETEST_METRICS},
