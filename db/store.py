@@ -348,7 +348,7 @@ def commit_trial(
         return _COMMIT_DUPLICATE if n <= row[2] else _COMMIT_GAP
     values = {k: _finite_or_none(record.get(k)) for k in TRIAL_METRICS}
     values["fitness"] = f
-    known = set(TRIAL_METRICS) | {"number", "params", "checkpoint"}
+    known = set(TRIAL_METRICS) | {"number", "params", "checkpoint", "kind"}
     extra = {
         k: v
         for k, v in record.items()

@@ -1,0 +1,205 @@
+"""Experiments: reads, trial export and the cancel / resume / extend actions.
+
+Actions are compare-and-set on the experiment's state:
+
+* cancel: ``queued | running -> cancelled`` (the dispatcher then stops the worker);
+* resume: ``failed | cancelled -> queued`` (the retry count starts again; the run
+  continues from its last committed trial);
+* extend by N: ``trials_total += N``; a ``completed`` experiment goes back to
+  ``queued`` and continues from its last trial; a running one continues when its
+  current stream ends; a failed or cancelled one keeps its state until resumed.
+
+An action the state does not allow raises :class:`Conflict` (HTTP 409).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Iterable
+from typing import Any
+
+from db import (
+    CANCELLED,
+    COMPLETED,
+    FAILED,
+    QUEUED,
+    RUNNING,
+    TRIAL_METRICS,
+    Database,
+    Experiment,
+    store,
+)
+from db.models import utcnow
+from service.errors import Conflict, InvalidInput, NotFound
+from service.grids import TRIALS_MAX
+
+PUBLIC_FIELDS = (
+    "id",
+    "grid_id",
+    "body",
+    "controller",
+    "learner",
+    "run",
+    "seed",
+    "state",
+    "reason",
+    "trials_done",
+    "trials_total",
+    "trial_seconds",
+    "target_direction",
+    "best_fitness",
+    "best_trial",
+    "learner_options",
+    "controller_options",
+    "launches",
+    "failures",
+    "worker_node",
+    "provenance",
+    "created_at",
+    "started_at",
+    "finished_at",
+)
+
+
+def public(exp: Experiment) -> dict[str, Any]:
+    return {k: getattr(exp, k) for k in PUBLIC_FIELDS}
+
+
+def _get(s: Any, experiment_id: int) -> Experiment:
+    exp = store.get_experiment(s, experiment_id)
+    if exp is None:
+        raise NotFound(f"no experiment {experiment_id}")
+    return exp
+
+
+def get_experiment(db: Database, experiment_id: int) -> dict[str, Any]:
+    with db.session(write=False) as s:
+        return public(_get(s, experiment_id))
+
+
+def list_experiments(
+    db: Database,
+    *,
+    grid_id: int | None = None,
+    state: str | None = None,
+    offset: int = 0,
+    limit: int = 1000,
+) -> tuple[list[dict[str, Any]], int]:
+    with db.session(write=False) as s:
+        if grid_id is not None and store.get_grid(s, grid_id) is None:
+            raise NotFound(f"no grid {grid_id}")
+        rows, count = store.list_experiments(
+            s, grid_id=grid_id, state=state, offset=offset, limit=limit
+        )
+        return [public(e) for e in rows], count
+
+
+# ------------------------------------------------------------------------ trials
+
+
+def trial_columns(n_params: int) -> list[str]:
+    """Export columns: ``number``, the metrics, then ``params_0..params_{n-1}``."""
+    return ["number", *TRIAL_METRICS, *(f"params_{i}" for i in range(n_params))]
+
+
+def flatten(row: dict[str, Any]) -> dict[str, Any]:
+    """A stored trial as one flat row (``params`` spread over ``params_i`` columns)."""
+    out = {k: v for k, v in row.items() if k != "params"}
+    for i, p in enumerate(row.get("params") or ()):
+        out[f"params_{i}"] = p
+    return out
+
+
+def trials(
+    db: Database, experiment_id: int, *, offset: int = 0, limit: int | None = None
+) -> tuple[list[dict[str, Any]], int]:
+    """Flat trial rows of one experiment, in trial order, and how many it has."""
+    with db.session(write=False) as s:
+        exp = _get(s, experiment_id)
+        rows = store.trial_rows(s, experiment_id, offset=offset, limit=limit)
+        return [flatten(r) for r in rows], int(exp.trials_done)
+
+
+def trials_csv(rows: Iterable[dict[str, Any]]) -> str:
+    """CSV of flat trial rows, same columns as the JSON (extra fields after params)."""
+    rows = list(rows)
+    n = max((sum(1 for k in r if k.startswith("params_")) for r in rows), default=0)
+    cols = trial_columns(n)
+    extra = sorted({k for r in rows for k in r} - set(cols))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols + extra, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: "" if r.get(k) is None else r[k] for k in cols + extra})
+    return buf.getvalue()
+
+
+# ----------------------------------------------------------------------- actions
+
+
+def cancel(db: Database, experiment_id: int) -> dict[str, Any]:
+    with db.session() as s:
+        exp = _get(s, experiment_id)
+        if not store.transition(
+            s,
+            experiment_id,
+            [QUEUED, RUNNING],
+            CANCELLED,
+            run_token=None,
+            finished_at=utcnow(),
+            reason="cancelled by request",
+        ):
+            raise Conflict(f"experiment {experiment_id} is {exp.state}; only queued or running "
+                           "experiments can be cancelled")
+    return get_experiment(db, experiment_id)
+
+
+def resume(db: Database, experiment_id: int) -> dict[str, Any]:
+    with db.session() as s:
+        exp = _get(s, experiment_id)
+        if exp.trials_done >= exp.trials_total and exp.state in (FAILED, CANCELLED):
+            # Nothing left to run: it is complete.
+            ok = store.transition(
+                s, experiment_id, [exp.state], COMPLETED, reason=None, finished_at=utcnow()
+            )
+        else:
+            ok = store.transition(
+                s,
+                experiment_id,
+                [FAILED, CANCELLED],
+                QUEUED,
+                failures=0,
+                reason=None,
+                queued_at=utcnow(),
+                finished_at=None,
+            )
+        if not ok:
+            hint = "; extend it to run more trials" if exp.state == COMPLETED else ""
+            raise Conflict(
+                f"experiment {experiment_id} is {exp.state}; only failed or cancelled "
+                f"experiments can be resumed{hint}"
+            )
+    return get_experiment(db, experiment_id)
+
+
+def extend(db: Database, experiment_id: int, extra_trials: int) -> dict[str, Any]:
+    if not 1 <= int(extra_trials) <= TRIALS_MAX:
+        raise InvalidInput(("body", "trials"), f"must be 1..{TRIALS_MAX}, got {extra_trials}")
+    with db.session() as s:
+        exp = _get(s, experiment_id)
+        if exp.trials_total + int(extra_trials) > TRIALS_MAX:
+            raise InvalidInput(
+                ("body", "trials"),
+                f"would make {exp.trials_total + int(extra_trials)} trials; at most {TRIALS_MAX}",
+            )
+        state = exp.state
+        values: dict[str, Any] = {"trials_total": Experiment.trials_total + int(extra_trials)}
+        if state == COMPLETED:
+            values.update(queued_at=utcnow(), finished_at=None)
+            ok = store.transition(s, experiment_id, [COMPLETED], QUEUED, **values)
+        else:
+            ok = store.transition(s, experiment_id, [state], state, **values)
+        if not ok:
+            raise Conflict(f"experiment {experiment_id} changed state meanwhile; try again")
+    return get_experiment(db, experiment_id)

@@ -1,0 +1,62 @@
+"""Provenance of an experiment: what ran it (package versions, the body's MJCF hash,
+the project's git commit, the seed)."""
+
+from __future__ import annotations
+
+import functools
+import importlib.metadata
+import platform
+import subprocess
+from pathlib import Path
+from typing import Any
+
+PACKAGES = ("mujoco", "torch", "botorch", "gpytorch", "numpy", "ray")
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+
+
+@functools.cache
+def package_versions() -> dict[str, str | None]:
+    """Installed versions of the packages a result depends on (None: not installed)."""
+    out: dict[str, str | None] = {}
+    for name in PACKAGES:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+@functools.cache
+def git_commit() -> str | None:
+    """The project's git commit (with ``-dirty`` if the tree has changes), if known."""
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=PROJECT_ROOT,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head or None
+
+
+def environment() -> dict[str, Any]:
+    """What the running process is: package versions, Python and platform."""
+    return {
+        "versions": package_versions(),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+    }
+
+
+def experiment_provenance(*, seed: int, mjcf_sha256: str | None) -> dict[str, Any]:
+    """The provenance recorded when an experiment is created (the worker adds its own)."""
+    return {
+        "seed": seed,
+        "mjcf_sha256": mjcf_sha256,
+        "git_commit": git_commit(),
+        "service": environment(),
+    }

@@ -1,0 +1,150 @@
+"""Ray: starting or joining a cluster, and the streaming task that runs one experiment.
+
+The task is a generator (``num_returns="streaming"``) wrapping
+``workers.experiment.run_experiment``. It yields plain dicts:
+
+* first ``{"kind": "start", "node", "pid", "provenance"}`` (where it runs, and the
+  worker's own package versions);
+* then one ``{"kind": "trial", **TrialRecord.to_dict(), "checkpoint": bytes}`` per trial.
+
+It never opens the database; the dispatcher consumes the stream and commits. Ray's own
+task retries are off (``max_retries=0``): the dispatcher relaunches a dead task itself,
+from the last committed trial, so no trial is recomputed or stored twice.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+import ray
+
+from service.settings import Settings
+
+log = logging.getLogger(__name__)
+
+_init_lock = threading.Lock()
+
+
+def init_ray(settings: Settings) -> dict[str, Any]:
+    """Starts a local Ray cluster bound to loopback, or joins ``RAY_ADDRESS``.
+
+    Idempotent: an already initialised Ray is left as it is (tests start Ray once per
+    session). Returns ``ray.init``'s context info (or an empty dict).
+    """
+    with _init_lock:
+        if ray.is_initialized():
+            return {}
+        # Ray reads these from the environment of this process and its children.
+        os.environ["RAY_USAGE_STATS_ENABLED"] = "1" if settings.ray_usage_stats else "0"
+        if settings.ray_auth_mode:
+            os.environ["RAY_AUTH_MODE"] = settings.ray_auth_mode
+        if settings.ray_address:
+            ctx = ray.init(address=settings.ray_address, log_to_driver=False)
+        else:
+            ctx = ray.init(
+                address="local",
+                num_cpus=settings.ray_num_cpus,
+                include_dashboard=False,
+                _node_ip_address="127.0.0.1",
+                log_to_driver=False,
+            )
+        return dict(getattr(ctx, "address_info", {}) or {})
+
+
+def cluster_cpus() -> int:
+    """CPUs of the live nodes of the cluster (at least 1)."""
+    try:
+        return max(1, int(ray.cluster_resources().get("CPU", 1)))
+    except Exception:  # noqa: BLE001 - a cluster in flux; try again next time
+        return 1
+
+
+def _worker_provenance() -> dict[str, Any]:
+    from service.provenance import environment
+
+    return {"worker": environment()}
+
+
+@ray.remote(num_cpus=1, num_returns="streaming", max_retries=0)
+def experiment_stream(
+    spec: dict[str, Any],
+    history: Sequence[tuple[list[float], float | None]],
+    checkpoint: bytes | None,
+) -> Iterator[dict[str, Any]]:
+    """Runs one experiment from ``len(history) + 1`` to ``spec["trials"]``."""
+    import torch
+
+    torch.set_num_threads(1)
+    from workers.experiment import run_experiment
+    from workers.spec import ExperimentSpec
+
+    yield {
+        "kind": "start",
+        "node": ray.get_runtime_context().get_node_id(),
+        "pid": os.getpid(),
+        "provenance": _worker_provenance(),
+    }
+    es = ExperimentSpec.from_dict(dict(spec)).validate()
+    for rec in run_experiment(es, history=list(history), checkpoint=checkpoint):
+        d = rec.to_dict()
+        d["kind"] = "trial"
+        d["checkpoint"] = rec.checkpoint
+        yield d
+
+
+class RayLauncher:
+    """Launches experiments as Ray streaming tasks.
+
+    Args:
+        scheduling: Ray scheduling strategy (``SPREAD`` spreads experiments over nodes).
+    """
+
+    def __init__(self, scheduling: str = "SPREAD") -> None:
+        self.scheduling = scheduling
+
+    def launch(
+        self,
+        spec: dict[str, Any],
+        history: Sequence[tuple[list[float], float | None]],
+        checkpoint: bytes | None,
+    ) -> RayStream:
+        gen = experiment_stream.options(scheduling_strategy=self.scheduling).remote(
+            spec, list(history), checkpoint
+        )
+        return RayStream(gen)
+
+    def capacity(self) -> int:
+        return cluster_cpus()
+
+
+class RayStream:
+    """One launched experiment: iterate for its messages; ``cancel()`` stops it."""
+
+    def __init__(self, gen: Any) -> None:
+        self._gen = gen
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        for ref in self._gen:
+            yield ray.get(ref)
+
+    def cancel(self) -> None:
+        try:
+            ray.cancel(self._gen, force=True)
+        except Exception as exc:  # noqa: BLE001 - already finished or gone
+            log.debug("cancel: %s", exc)
+
+
+def describe_error(exc: BaseException) -> str:
+    """A one-line reason for a failed launch (the kind of error and its message)."""
+    name = type(exc).__name__
+    cause = getattr(exc, "cause", None)
+    if cause is not None and not isinstance(cause, type(exc)):
+        text = f"{name}: {type(cause).__name__}: {cause}"
+    else:
+        text = f"{name}: {exc}"
+    text = " ".join(text.split())
+    return text[:2000]
