@@ -1,0 +1,80 @@
+"""Figures render to valid PNG and SVG, also for empty and not-enough-data input."""
+
+from __future__ import annotations
+
+import pytest
+
+from service.analysis.curves import learning_curves
+from service.analysis.endvalues import end_value_stats
+from service.analysis.figures import (
+    curves_figure,
+    end_values_figure,
+    render_figure,
+    retest_figure,
+)
+from service.analysis.retest import retest_analysis
+from service.analysis.rows import TrialRow
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def assert_png(data: bytes) -> None:
+    assert data[:8] == PNG_MAGIC
+    assert b"IEND" in data[-12:]
+
+
+def assert_svg(data: bytes) -> None:
+    text = data.decode("utf-8")
+    assert "<svg" in text and text.rstrip().endswith("</svg>")
+
+
+@pytest.fixture
+def results(grid, retest_rows):
+    frame = grid(runs=3, trials=5)
+    return {
+        "curves": learning_curves(frame, trials_total=5),
+        "end_values": end_value_stats(frame),
+        "retest": retest_analysis(retest_rows(runs=3)),
+    }
+
+
+@pytest.mark.parametrize("name", ["curves", "end_values", "retest"])
+def test_figures_png_and_svg(results, name):
+    assert_png(render_figure(name, results[name], "png"))
+    assert_svg(render_figure(name, results[name], "svg"))
+
+
+def test_svg_has_no_creation_date(results):
+    a = end_values_figure(results["end_values"], "svg")
+    assert b"<dc:date>" not in a
+
+
+def test_end_values_figure_draws_stars_for_significant_pairs(grid):
+    frame = grid(bodies=("spider",), runs=10, trials=30, seed=1)
+    stats = end_value_stats(frame)
+    assert any(c.result.t_test.stars for c in stats.per_body)
+    svg = end_values_figure(stats, "svg").decode()
+    # matplotlib writes text glyphs as <use> under a group named after the text
+    assert "<!-- * -->" in svg or "<!-- ** -->" in svg
+
+
+def test_empty_input_gives_a_note_figure():
+    assert_png(curves_figure(learning_curves([])))
+    assert_png(end_values_figure(end_value_stats([])))
+    assert_svg(retest_figure(retest_analysis([]), "svg"))
+
+
+def test_not_enough_data_does_not_crash():
+    rows = [TrialRow("e1", "spider", "open_loop", "bo", 0, n, 0.1 * n) for n in (1, 2, 3)]
+    assert_png(curves_figure(learning_curves(rows, trials_total=5)))
+    assert_svg(end_values_figure(end_value_stats(rows), "svg"))
+
+
+def test_bad_format_or_name():
+    res = learning_curves([])
+    with pytest.raises(ValueError):
+        curves_figure(res, "jpg")
+    with pytest.raises(ValueError):
+        render_figure("histogram", res)
+    with pytest.raises(TypeError):
+        render_figure("retest", res)
