@@ -149,6 +149,7 @@ class IMCController:
         """Forget the previous prediction (``e_fb = 0`` at the first step) and statistics."""
         self._y_pred: np.ndarray | None = None
         self._pred_err_sum = 0.0
+        self._base_err_sum = 0.0
         self._pred_err_n = 0
 
     def command(self, y: np.ndarray, r_next: np.ndarray) -> np.ndarray:
@@ -187,6 +188,7 @@ class IMCController:
         y_pred = self.fwd.out
         g_f = y_pred - y_next
         self._pred_err_sum += float(np.abs(g_f).mean())
+        self._base_err_sum += float(np.abs(y_next - self.fwd.x[: 2 * k]).mean())
         self._pred_err_n += 1
         g_u = y_next[:k] - r_next[:k]
         self.fwd.backward(g_f, self._output_only)
@@ -228,6 +230,17 @@ class IMCController:
         if self._pred_err_n == 0:
             return None
         return self._pred_err_sum / self._pred_err_n
+
+    def prediction_baseline(self) -> float | None:
+        """Mean |y(t+1) - y(t)| this trial: the error of predicting "no change".
+
+        The forward model's raw error grows with the motion it has to predict (an
+        IMC that barely moves is easy to predict); its error relative to this
+        baseline is the fair measure of what it has learned.
+        """
+        if self._pred_err_n == 0:
+            return None
+        return self._base_err_sum / self._pred_err_n
 
     def learned_mask(self) -> np.ndarray:
         """``(n_total,)`` bool: which flat parameters learn."""

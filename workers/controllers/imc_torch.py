@@ -92,11 +92,13 @@ class TorchIMCController:
         """Forget the previous prediction and the statistics."""
         self._y_pred: torch.Tensor | None = None
         self._pred_err_sum = 0.0
+        self._base_err_sum = 0.0
         self._pred_err_n = 0
 
     def command(self, y: np.ndarray, r_next: np.ndarray) -> np.ndarray:
         """``u = inv([y, r_next + e_fb])``; keeps the graph for :meth:`observe`."""
-        yt = torch.from_numpy(np.asarray(y, dtype=np.float64))
+        self._y_now = np.asarray(y, dtype=np.float64).copy()
+        yt = torch.from_numpy(self._y_now)
         rt = torch.from_numpy(np.asarray(r_next, dtype=np.float64))
         e_fb = torch.zeros_like(yt) if self._y_pred is None else self._y_pred - yt
         self._u = self.inverse(torch.cat([yt, rt + e_fb]))
@@ -110,6 +112,7 @@ class TorchIMCController:
         rn = torch.from_numpy(np.asarray(r_next, dtype=np.float64))
         err_f = self._y_pred_next - yn
         self._pred_err_sum += float(err_f.detach().abs().mean())
+        self._base_err_sum += float(np.abs(np.asarray(y_next) - self._y_now).mean())
         self._pred_err_n += 1
         loss_f = 0.5 * (err_f * err_f).sum()
         g_u = (yn[:k] - rn[:k]).detach()
@@ -122,6 +125,10 @@ class TorchIMCController:
     def prediction_error(self) -> float | None:
         """Mean over this trial's steps of mean |y_pred - y|."""
         return None if self._pred_err_n == 0 else self._pred_err_sum / self._pred_err_n
+
+    def prediction_baseline(self) -> float | None:
+        """Mean |y(t+1) - y(t)| this trial (the "no change" predictor's error)."""
+        return None if self._pred_err_n == 0 else self._base_err_sum / self._pred_err_n
 
     def state_arrays(self) -> dict[str, np.ndarray]:
         """Same format as the fast path's checkpoint arrays."""

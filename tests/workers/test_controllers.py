@@ -1,0 +1,135 @@
+import numpy as np
+import pytest
+
+from robots.body import load_body
+from workers.controllers import OpenLoop, make_controller
+from workers.controllers.imc import IMCConfig, IMCController
+from workers.controllers.imc_torch import TorchIMCController
+from workers.controllers.layout import init_params, learned_count, make_layout
+from workers.cpg import CPGNetwork
+from workers.experiment import ExperimentContext
+from workers.spec import ExperimentSpec
+
+
+def test_table2_defaults():
+    c = IMCConfig()
+    assert (c.lr, c.beta1, c.beta2, c.eps, c.weight_decay) == (0.005, 0.9, 0.99, 1e-6, 1e-3)
+    assert c.init == "default"
+
+
+@pytest.mark.parametrize("k", [1, 6, 8, 10])
+def test_learned_parameter_counts(k):
+    # vanilla: every layer of 4k-4k-4k-k and 3k-3k-3k-2k; reservoir: the two output layers
+    inv_all = (4 * k) * (4 * k) * 2 + 4 * k * 2 + (4 * k) * k + k
+    fwd_all = (3 * k) * (3 * k) * 2 + 3 * k * 2 + (3 * k) * (2 * k) + 2 * k
+    assert inv_all + fwd_all == 60 * k * k + 17 * k
+    assert learned_count(k, "vanilla") == inv_all + fwd_all
+    assert learned_count(k, "reservoir") == (4 * k * k + k) + (6 * k * k + 2 * k)
+    _, total, n_out = make_layout(k)
+    assert total == inv_all + fwd_all and n_out == learned_count(k, "reservoir")
+    for variant in ("vanilla", "reservoir"):
+        ref = TorchIMCController(k, IMCConfig(variant=variant), np.random.default_rng(0))
+        n_grad = sum(p.numel() for m in (ref.inverse, ref.forward_model)
+                     for p in m.parameters() if p.requires_grad)
+        assert n_grad == learned_count(k, variant)
+
+
+def test_init_default_and_thesis():
+    k = 4
+    slots, _, _ = make_layout(k)
+    flat = init_params(k, np.random.default_rng(0), "default")
+    by = {(s.model, s.layer, s.kind): s for s in slots}
+    for s in slots:
+        fan_in = by[(s.model, s.layer, "W")].shape[1]
+        vals = flat[s.offset : s.offset + s.size]
+        assert np.all(np.abs(vals) <= 1 / np.sqrt(fan_in))
+    thesis = init_params(k, np.random.default_rng(0), "thesis")
+    assert 0.9 < thesis.std() < 1.1
+    with pytest.raises(ValueError, match="init"):
+        init_params(k, np.random.default_rng(0), "xavier")
+
+
+def test_open_loop_commands_next_reference():
+    ol = OpenLoop(3)
+    r = np.array([0.1, -0.2, 0.3, 9.0, 9.0, 9.0])
+    np.testing.assert_array_equal(ol.command(np.zeros(6), r), r[:3])
+    assert ol.prediction_error() is None and ol.state_arrays() == {}
+
+
+@pytest.mark.parametrize("variant", ["vanilla", "reservoir"])
+def test_fast_path_agrees_with_nn_module(variant, fake_plant):
+    body = load_body("spider")
+    k = body.hinge_count
+    ref = CPGNetwork.from_body(body, np.random.default_rng(1).uniform(size=18)).reference(240)
+    r = ref.normalised
+    fast = IMCController(k, IMCConfig(variant=variant), np.random.default_rng(5))
+    slow = TorchIMCController(k, IMCConfig(variant=variant), np.random.default_rng(5))
+    np.testing.assert_array_equal(fast.params, slow.flat_params())
+    pa, pb = fake_plant(k), fake_plant(k)
+    worst = 0.0
+    for _trial in range(2):
+        pa.reset(), pb.reset(), fast.reset_trial(), slow.reset_trial()
+        for t in range(240):
+            ua, ub = fast.command(pa.y(), r[t + 1]), slow.command(pb.y(), r[t + 1])
+            worst = max(worst, float(np.abs(ua - ub).max()))
+            pa.step(ua), pb.step(ub)
+            fast.observe(pa.y(), r[t + 1]), slow.observe(pb.y(), r[t + 1])
+    assert worst < 1e-6
+    np.testing.assert_allclose(fast.params, slow.flat_params(), atol=1e-6, rtol=0)
+    a, b = fast.state_arrays(), slow.state_arrays()
+    for key in ("params", "adam_m", "adam_v"):
+        np.testing.assert_allclose(a[key], b[key], atol=1e-6, rtol=0)
+    assert int(a["adam_step"][0]) == int(b["adam_step"][0]) == 480
+    assert fast.prediction_error() == pytest.approx(slow.prediction_error(), abs=1e-6)
+
+
+def test_state_round_trip_continues_identically(fake_plant):
+    k = 3
+    r = np.full(2 * k, 0.2)
+    a = IMCController(k, IMCConfig(variant="vanilla"), np.random.default_rng(0))
+    p = fake_plant(k)
+    for _ in range(20):
+        a.command(p.y(), r)
+        p.step(np.zeros(k))
+        a.observe(p.y(), r)
+    b = IMCController(k, IMCConfig(variant="vanilla"), np.random.default_rng(0))
+    b.load_state_arrays(a.state_arrays())
+    np.testing.assert_array_equal(a.params, b.params)
+    a.reset_trial(), b.reset_trial()
+    y = p.y()
+    np.testing.assert_array_equal(a.command(y, r), b.command(y, r))
+    t = TorchIMCController(k, IMCConfig(variant="vanilla"), np.random.default_rng(0))
+    t.load_state_arrays(a.state_arrays())
+    np.testing.assert_allclose(t.flat_params(), a.params, atol=0)
+
+
+@pytest.mark.parametrize("variant", ["vanilla", "reservoir"])
+def test_frozen_params_bit_identical_learned_ones_change(variant):
+    spec = ExperimentSpec(body="spider", controller=f"imc_{variant}", trials=1, trial_seconds=5.0)
+    ctx = ExperimentContext(spec)
+    ctrl = ctx.controller
+    before = ctrl.params.copy()
+    ctx.run_trial(np.random.default_rng(0).uniform(size=ctx.d), 0.0, 0)
+    after = ctrl.params
+    n = ctrl.n_learned
+    assert before[n:].tobytes() == after[n:].tobytes()
+    for s in ctrl.slots:
+        sl = slice(s.offset, s.offset + s.size)
+        changed = not np.array_equal(before[sl], after[sl])
+        assert changed == (s.offset < n), (s, changed)
+    if variant == "reservoir":
+        assert all((s.layer == 2) == (s.offset < n) for s in ctrl.slots)
+    else:
+        assert n == ctrl.n_total
+
+
+def test_make_controller_options():
+    rng = np.random.default_rng(0)
+    c = make_controller("imc_reservoir", 2, {"init": "thesis", "lr": 0.01}, rng)
+    assert c.config.init == "thesis" and c.config.lr == 0.01
+    assert isinstance(make_controller("imc_vanilla", 2, {"impl": "torch"}, rng),
+                      TorchIMCController)
+    with pytest.raises(ValueError, match="controller"):
+        make_controller("pid", 2, {}, rng)
+    with pytest.raises(ValueError, match="lr"):
+        make_controller("imc_vanilla", 2, {"lr": -1.0}, rng)
