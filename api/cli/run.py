@@ -1,2 +1,77 @@
-def register(subs):  # placeholder replaced below
-    pass
+"""``nursery run``: one experiment in this process (no service, no Ray)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from api.cli.errors import UsageError
+from api.cli.progress import ProgressBar, format_seconds
+from service import local_run
+
+
+def register(subs: argparse._SubParsersAction) -> None:
+    p = subs.add_parser("run", help="run one learning experiment here, without the service")
+    p.add_argument("--body", required=True, help="builtin body name or body file")
+    p.add_argument("--controller", required=True,
+                   choices=["open_loop", "imc_vanilla", "imc_reservoir"])
+    p.add_argument("--learner", default="bo", choices=["bo", "random"])
+    p.add_argument("--trials", type=int, default=300, help="trials (1-10000, default 300)")
+    p.add_argument("--seed", type=int, default=0, help="the experiment's seed (>= 0)")
+    p.add_argument("--trial-seconds", type=float, default=60.0,
+                   help="simulated seconds per trial, a multiple of 0.125 (default 60)")
+    p.add_argument("--learner-options", default="{}",
+                   help='JSON, e.g. \'{"standardize": true}\'')
+    p.add_argument("--controller-options", default="{}",
+                   help='JSON, e.g. \'{"init": "thesis"}\'')
+    p.add_argument("--out", help="write every trial to this CSV file")
+    p.set_defaults(handler=_run)
+
+
+def _json_option(text: str, flag: str) -> dict:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise UsageError(f"{flag}: not JSON ({exc.msg})") from None
+    if not isinstance(value, dict):
+        raise UsageError(f"{flag}: must be a JSON object")
+    return value
+
+
+def _run(args: argparse.Namespace) -> int:
+    body = args.body
+    body_yaml = None
+    if body.endswith((".yaml", ".yml")) and Path(body).is_file():
+        body_yaml, body = Path(body).read_text(), Path(body).stem
+    out = Path(args.out) if args.out else None
+    if out is not None and not out.parent.exists():
+        raise UsageError(f"--out: folder {out.parent} does not exist")
+    try:
+        spec = local_run.make_spec(
+            body=body, body_yaml=body_yaml, controller=args.controller, learner=args.learner,
+            trials=args.trials, seed=args.seed, trial_seconds=args.trial_seconds,
+            learner_options=_json_option(args.learner_options, "--learner-options"),
+            controller_options=_json_option(args.controller_options, "--controller-options"),
+        )
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    bar = ProgressBar(spec.trials)
+    best: list[float] = []
+
+    def on_trial(record, elapsed: float) -> None:
+        best.append(max(best[-1], record.fitness) if best else record.fitness)
+        bar.update(record.number, elapsed, best[-1])
+
+    summary = local_run.run_local(spec, on_trial)
+    top = summary.best
+    wall = summary.wall_breakdown()
+    print(f"{spec.body} {spec.controller} {spec.learner} seed {spec.seed}: {spec.trials} "
+          f"trials of {spec.trial_seconds:g} s in {format_seconds(summary.wall_seconds)}")
+    print(f"best fitness {top.fitness:.4f} m^2 at trial {top.number} "
+          f"(D_dir {top.d_dir:.3f} m, D_dev {top.d_dev:.3f} m)")
+    print("wall time: " + ", ".join(f"{k} {v:.1f} s" for k, v in wall.items()))
+    if out is not None:
+        local_run.write_csv(summary, out)
+        print(f"wrote {len(summary.records)} trials to {out}")
+    return 0
