@@ -32,6 +32,7 @@ experiment with fewer rows than its total (or none at all) makes the result part
 from __future__ import annotations
 
 import dataclasses
+import operator
 from collections.abc import Hashable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, TypeAlias
@@ -101,8 +102,21 @@ def _frame(rows: Any, columns: list[str], kind: str) -> pd.DataFrame:
     if isinstance(rows, pd.DataFrame):
         frame = rows
     else:
-        records = [dataclasses.asdict(r) if dataclasses.is_dataclass(r) else dict(r) for r in rows]
-        frame = pd.DataFrame.from_records(records) if records else pd.DataFrame(columns=columns)
+        rows = list(rows)
+        if rows and all(type(r) in (TrialRow, RetestRow) for r in rows):
+            # Slotted dataclasses: read the fields directly (asdict is ten times slower).
+            names = [f.name for f in dataclasses.fields(rows[0])]
+            if any(type(r) is not type(rows[0]) for r in rows):
+                raise ValueError(f"{kind} rows mix TrialRow and RetestRow")
+            get = operator.attrgetter(*names)
+            frame = pd.DataFrame.from_records([get(r) for r in rows], columns=names)
+        elif rows:
+            records = [
+                dataclasses.asdict(r) if dataclasses.is_dataclass(r) else dict(r) for r in rows
+            ]
+            frame = pd.DataFrame.from_records(records)
+        else:
+            frame = pd.DataFrame(columns=columns)
     missing = [c for c in columns if c not in frame.columns]
     if missing:
         raise ValueError(f"{kind} rows lack the columns {missing}")
