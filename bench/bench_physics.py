@@ -31,7 +31,8 @@ def trial_time(sim: Simulation) -> float:
 
 
 def main() -> None:
-    print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
+    machine = platform.processor() or platform.machine()
+    print(f"machine: {machine}, python {platform.python_version()}")
     print(f"{'body':8} {'hinges':>6} {'trial/s':>8} {'steps/s':>9}")
     for name in builtin_body_names():
         sim = Simulation(load_body(name))
