@@ -1,0 +1,31 @@
+"""``/api/v1/bodies``: the builtin bodies and custom ones submitted as YAML."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from api.deps import NurseryDep
+from api.schemas import BodiesPublic, BodyCreate, BodyPublic
+from service import catalog
+
+router = APIRouter(prefix="/bodies", tags=["bodies"])
+
+
+@router.get("", response_model=BodiesPublic)
+def list_bodies(nursery: NurseryDep) -> BodiesPublic:
+    with nursery.db.session(write=False) as s:
+        data = catalog.list_bodies(s)
+    return BodiesPublic(data=data, count=len(data))
+
+
+@router.get("/{name}", response_model=BodyPublic)
+def get_body(name: str, nursery: NurseryDep) -> BodyPublic:
+    with nursery.db.session(write=False) as s:
+        return BodyPublic(**catalog.get_body(s, name))
+
+
+@router.post("", status_code=201, response_model=BodyPublic)
+def create_body(body: BodyCreate, nursery: NurseryDep) -> BodyPublic:
+    """Validates a custom body (the error names the offending module) and stores it."""
+    with nursery.db.session() as s:
+        return BodyPublic(**catalog.add_body(s, body.name, body.yaml))
