@@ -1,0 +1,272 @@
+"""The store: schema, pragmas, compare-and-set state changes, trial commits."""
+
+from __future__ import annotations
+
+import math
+import sqlite3
+import threading
+import time
+
+import pytest
+from sqlalchemy import inspect, text
+
+from db import COMPLETED, QUEUED, RUNNING, Database, pack_params, store, unpack_params
+
+
+@pytest.fixture
+def db(tmp_path):
+    d = Database(f"sqlite:///{tmp_path}/t.db")
+    d.migrate()
+    yield d
+    d.dispose()
+
+
+def _grid(db, n=1, trials=5):
+    with db.session() as s:
+        g = store.create_grid(
+            s,
+            name="g",
+            seed=1,
+            spec={"x": 1},
+            experiments=[
+                dict(
+                    body="spider",
+                    controller="open_loop",
+                    learner="bo",
+                    run=i,
+                    seed=10 + i,
+                    trials_total=trials,
+                    trial_seconds=1.0,
+                )
+                for i in range(n)
+            ],
+        )
+        return g.id, store.grid_experiment_ids(s, g.id)
+
+
+def _rec(n, f, ck=None):
+    return {"number": n, "params": [0.1 * n, 1 / 3], "fitness": f, "checkpoint": ck}
+
+
+def test_pragmas_wal_fk_busy(db):
+    with db.engine.connect() as c:
+        assert c.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
+        assert c.exec_driver_sql("PRAGMA foreign_keys").scalar() == 1
+        assert c.exec_driver_sql("PRAGMA busy_timeout").scalar() == 30000
+
+
+def test_indexes_serve_trial_and_curve_queries(db):
+    insp = inspect(db.engine)
+    assert insp.get_pk_constraint("trials")["constrained_columns"] == ["experiment_id", "number"]
+    idx = {i["name"]: i["column_names"] for i in insp.get_indexes("trials")}
+    assert idx["ix_trials_curve"] == ["experiment_id", "number", "fitness"]
+    eidx = {i["name"]: i["column_names"] for i in insp.get_indexes("experiments")}
+    assert eidx["ix_experiments_grid_state"] == ["grid_id", "state"]
+    gid, _ = _grid(db)
+    with db.read_engine.connect() as c:
+        plan = " ".join(
+            str(r[-1])
+            for r in c.exec_driver_sql(
+                "EXPLAIN QUERY PLAN SELECT t.experiment_id, t.number, t.fitness FROM trials t "
+                "JOIN experiments e ON e.id = t.experiment_id WHERE e.grid_id = 1 "
+                "ORDER BY t.experiment_id, t.number"
+            )
+        )
+    assert "COVERING INDEX ix_trials_curve" in plan or "PRIMARY KEY" in plan
+
+
+def test_migrate_idempotent_and_adds_missing_column(tmp_path):
+    url = f"sqlite:///{tmp_path}/m.db"
+    d = Database(url)
+    d.migrate()
+    with d.engine.begin() as c:
+        c.execute(text("ALTER TABLE trials DROP COLUMN saturation"))
+    d.dispose()
+    d2 = Database(url)
+    d2.migrate()
+    d2.migrate()
+    assert "saturation" in {c["name"] for c in inspect(d2.engine).get_columns("trials")}
+    with d2.engine.connect() as c:
+        assert c.exec_driver_sql("SELECT value FROM meta").scalar() == "1"
+    d2.dispose()
+
+
+def test_params_round_trip_bit_exact():
+    vals = [0.1, 1 / 3, math.pi, 5e-324, 0.9999999999999999, -0.0]
+    back = unpack_params(pack_params(vals))
+    assert [v.hex() for v in back] == [v.hex() for v in vals]
+    assert len(pack_params(vals)) == 8 * len(vals)
+
+
+def test_claim_is_compare_and_set(db):
+    _, (eid,) = _grid(db)
+    with db.session() as s:
+        assert store.claim(s, eid, "a")
+    with db.session() as s:
+        assert not store.claim(s, eid, "b")  # already running
+        assert store.get_experiment(s, eid).run_token == "a"
+
+
+def test_commit_trial_contiguous_no_duplicates_stale_token(db):
+    _, (eid,) = _grid(db)
+    with db.session() as s:
+        store.claim(s, eid, "tok")
+    with db.session() as s:
+        assert store.commit_trial(s, eid, "tok", _rec(1, 1.0, b"c1")) == "ok"
+        assert store.commit_trial(s, eid, "tok", _rec(1, 1.0, b"c1")) == "duplicate"
+        assert store.commit_trial(s, eid, "tok", _rec(3, 1.0, b"c3")) == "gap"
+        assert store.commit_trial(s, eid, "old", _rec(2, 1.0, b"c2")) == "stale"
+        assert store.commit_trial(s, eid, "tok", _rec(2, 0.5, b"c2")) == "ok"
+    with db.session(write=False) as s:
+        assert store.trial_numbers(s, eid) == [1, 2]
+        assert store.trial_history(s, eid)[1] == ([0.2, 1 / 3], 0.5)
+
+
+def test_keeps_newest_checkpoint_and_the_one_before_best(db):
+    _, (eid,) = _grid(db, trials=6)
+    with db.session() as s:
+        store.claim(s, eid, "t")
+    fits = [1.0, 3.0, 2.0, 5.0, 4.0]
+    with db.session() as s:
+        for n, f in enumerate(fits, 1):
+            assert store.commit_trial(s, eid, "t", _rec(n, f, f"c{n}".encode())) == "ok"
+    with db.session(write=False) as s:
+        e = store.get_experiment(s, eid)
+        assert (e.trials_done, e.best_trial, e.best_fitness) == (5, 4, 5.0)
+        assert e.checkpoint_last == b"c5"
+        assert e.checkpoint_before_best == b"c3"  # the state trial 4 started from
+
+
+def test_best_first_trial_replays_from_initial_state(db):
+    _, (eid,) = _grid(db)
+    with db.session() as s:
+        store.claim(s, eid, "t")
+        store.commit_trial(s, eid, "t", _rec(1, 9.0, b"c1"))
+        store.commit_trial(s, eid, "t", _rec(2, 1.0, b"c2"))
+    with db.session(write=False) as s:
+        e = store.get_experiment(s, eid)
+        assert e.best_trial == 1 and e.checkpoint_before_best is None
+
+
+def test_nan_fitness_is_stored_as_null_and_never_best(db):
+    _, (eid,) = _grid(db)
+    with db.session() as s:
+        store.claim(s, eid, "t")
+        store.commit_trial(s, eid, "t", _rec(1, float("nan")))
+        store.commit_trial(s, eid, "t", _rec(2, -1.0))
+    with db.session(write=False) as s:
+        e = store.get_experiment(s, eid)
+        assert e.best_trial == 2
+        assert store.trial_rows(s, eid)[0]["fitness"] is None
+
+
+def test_finish_stream_completes_or_requeues_when_extended(db):
+    _, (a, b) = _grid(db, n=2, trials=1)
+    with db.session() as s:
+        for eid in (a, b):
+            store.claim(s, eid, f"t{eid}")
+            store.commit_trial(s, eid, f"t{eid}", _rec(1, 1.0))
+        store.transition(s, b, [RUNNING], RUNNING, trials_total=3)
+    with db.session() as s:
+        assert store.finish_stream(s, a, f"t{a}") == COMPLETED
+        assert store.finish_stream(s, b, f"t{b}") == QUEUED
+        assert store.finish_stream(s, a, f"t{a}") is None  # stale now
+
+
+def test_fail_or_retry_bounded(db):
+    _, (eid,) = _grid(db)
+    states = []
+    for i in range(3):
+        with db.session() as s:
+            store.claim(s, eid, f"t{i}")
+        with db.session() as s:
+            states.append(store.fail_or_retry(s, eid, f"t{i}", "boom", max_retries=2))
+    assert states == ["queued", "queued", "failed"]
+    with db.session(write=False) as s:
+        e = store.get_experiment(s, eid)
+        assert e.reason == "boom" and e.failures == 3
+
+
+def test_requeue_running(db):
+    _, (a, b) = _grid(db, n=2)
+    with db.session() as s:
+        store.claim(s, a, "x")
+    with db.session() as s:
+        assert store.requeue_running(s) == [a]
+    with db.session(write=False) as s:
+        assert store.get_experiment(s, a).state == QUEUED
+
+
+def test_grid_summary_and_best_so_far(db):
+    gid, (a, b) = _grid(db, n=2, trials=3)
+    with db.session() as s:
+        store.claim(s, a, "t")
+        for n, f in enumerate([2.0, 1.0, 3.0], 1):
+            store.commit_trial(s, a, "t", _rec(n, f))
+    with db.session(write=False) as s:
+        summ = store.grid_summary(s, gid)
+        assert summ["states"]["running"] == 1 and summ["states"]["queued"] == 1
+        assert (summ["trials_done"], summ["trials_total"]) == (3, 6)
+        assert store.grid_best_so_far(s, gid) == {a: [2.0, 2.0, 3.0]}
+
+
+def test_foreign_keys_enforced(db):
+    with pytest.raises(Exception, match="FOREIGN KEY"):
+        with db.session() as s:
+            s.execute(
+                text(
+                    "INSERT INTO trials (experiment_id, number, params, fitness) "
+                    "VALUES (999, 1, x'00', 1.0)"
+                )
+            )
+
+
+def test_reads_never_locked_while_writing(tmp_path):
+    """Two writers and readers at once: no 'database is locked', every trial stored."""
+    d = Database(f"sqlite:///{tmp_path}/c.db", busy_timeout_ms=30_000)
+    d.migrate()
+    _, ids = _grid(d, n=2, trials=400)
+    with d.session() as s:
+        for eid in ids:
+            store.claim(s, eid, "t")
+    errors: list[BaseException] = []
+    stop = threading.Event()
+
+    def writer(eid):
+        try:
+            for n in range(1, 401):
+                with d.session() as s:
+                    assert store.commit_trial(s, eid, "t", _rec(n, float(n), b"x" * 1000)) == "ok"
+        except BaseException as e:  # noqa: BLE001
+            errors.append(e)
+
+    def reader():
+        try:
+            while not stop.is_set():
+                for eid in ids:
+                    with d.session(write=False) as s:
+                        store.trial_rows(s, eid)
+                        store.get_experiment(s, eid)
+        except BaseException as e:  # noqa: BLE001
+            errors.append(e)
+
+    threads = [threading.Thread(target=writer, args=(e,)) for e in ids]
+    threads += [threading.Thread(target=reader) for _ in range(2)]
+    for t in threads:
+        t.start()
+    t0 = time.time()
+    for t in threads[:2]:
+        t.join(120)
+    stop.set()
+    for t in threads[2:]:
+        t.join(30)
+    assert not errors, errors[0]
+    assert time.time() - t0 < 120
+    with d.session(write=False) as s:
+        for eid in ids:
+            assert store.trial_numbers(s, eid) == list(range(1, 401))
+    # a plain sqlite3 reader in another connection also sees committed data
+    con = sqlite3.connect(f"{tmp_path}/c.db")
+    assert con.execute("SELECT count(*) FROM trials").fetchone()[0] == 800
+    con.close()
+    d.dispose()

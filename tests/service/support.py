@@ -1,0 +1,166 @@
+"""Helpers shared by the service and API tests: one local Ray per test session, a fake
+launcher for the dispatcher, waiting for states, and an HTTP server in a thread."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[2]
+TEST_RAY_CPUS = 2
+
+_ray_lock = threading.Lock()
+
+
+def ensure_ray() -> str:
+    """Starts the session's local Ray once (loopback, no dashboard, usage stats off);
+    returns its GCS address for other drivers to join."""
+    import ray
+
+    with _ray_lock:
+        if not ray.is_initialized():
+            from service.runtime import init_ray
+            from service.settings import Settings
+
+            os.chdir(REPO)  # workers import the project from the driver's folder
+            init_ray(Settings(ray_num_cpus=TEST_RAY_CPUS, ray_address=None))
+        return ray.get_runtime_context().gcs_address
+
+
+def free_port() -> int:
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def wait_for(pred: Callable[[], Any], timeout: float = 60.0, every: float = 0.1) -> Any:
+    deadline = time.monotonic() + timeout
+    last = None
+    while time.monotonic() < deadline:
+        last = pred()
+        if last:
+            return last
+        time.sleep(every)
+    raise AssertionError(f"condition not met within {timeout} s (last: {last!r})")
+
+
+def settings_for(tmp_path: Path, **kw: Any):
+    from service.settings import Settings
+
+    base = {
+        "db_url": f"sqlite:///{tmp_path}/nursery.db",
+        "poll_seconds": 0.1,
+        "ray_num_cpus": TEST_RAY_CPUS,
+        "ray_address": None,
+    }
+    base.update(kw)
+    return Settings(**base)
+
+
+# ------------------------------------------------------------------ fake launcher
+
+
+def fake_record(spec: dict[str, Any], number: int) -> dict[str, Any]:
+    """A deterministic synthetic trial record of ``spec`` (a pure function of it)."""
+    h = hashlib.sha256(f"{spec['seed']}:{spec['controller']}:{number}".encode()).digest()
+    u = [b / 255 for b in h[:6]]
+    return {
+        "kind": "trial",
+        "number": number,
+        "params": u,
+        "fitness": u[0] * 10 - 5,
+        "d_dir": u[1],
+        "d_dev": u[2],
+        "end_x": u[1],
+        "end_y": u[2],
+        "path_length": u[3],
+        "tracking_error": u[4],
+        "prediction_error": None,
+        "saturation": 0.0,
+        "wall_physics": 0.001,
+        "wall_controller": 0.001,
+        "wall_learner": 0.001,
+        "checkpoint": f"after {number}".encode(),
+    }
+
+
+class FakeStream:
+    def __init__(self, launcher: FakeLauncher, spec, history, checkpoint) -> None:
+        self.launcher = launcher
+        self.spec = spec
+        self.history = list(history)
+        self.checkpoint = checkpoint
+        self.cancelled = threading.Event()
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        yield {"kind": "start", "node": "fake-node", "pid": os.getpid(), "provenance": {}}
+        for n in range(len(self.history) + 1, self.spec["trials"] + 1):
+            if self.cancelled.is_set():
+                raise RuntimeError("TaskCancelledError: cancelled")
+            fail = self.launcher.fail_at.get(n)
+            if fail:
+                self.launcher.fail_at[n] = fail - 1
+                raise RuntimeError(f"WorkerCrashedError: worker died before trial {n}")
+            if self.launcher.delay:
+                time.sleep(self.launcher.delay)
+            yield fake_record(self.spec, n)
+
+    def cancel(self) -> None:
+        self.cancelled.set()
+
+
+class FakeLauncher:
+    """A launcher that makes synthetic trials in-process.
+
+    Attributes:
+        fail_at: ``{trial number: how many times a launch dies just before it}``.
+        delay: seconds per trial.
+        launches: ``(spec, history length, checkpoint)`` of every launch.
+    """
+
+    def __init__(self, delay: float = 0.0, cpus: int = 4) -> None:
+        self.fail_at: dict[int, int] = {}
+        self.delay = delay
+        self.cpus = cpus
+        self.launches: list[tuple[dict, int, bytes | None]] = []
+
+    def launch(self, spec, history, checkpoint) -> FakeStream:
+        self.launches.append((dict(spec), len(history), checkpoint))
+        return FakeStream(self, spec, history, checkpoint)
+
+    def capacity(self) -> int:
+        return self.cpus
+
+
+# ------------------------------------------------------------------ HTTP server
+
+
+class ServerThread:
+    """uvicorn serving ``app`` on a free loopback port, in a thread."""
+
+    def __init__(self, app) -> None:
+        import uvicorn
+
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.server = uvicorn.Server(
+            uvicorn.Config(app, host="127.0.0.1", port=self.port, log_level="warning")
+        )
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+
+    def __enter__(self) -> ServerThread:
+        self.thread.start()
+        wait_for(lambda: self.server.started, timeout=60)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.server.should_exit = True
+        self.thread.join(30)
