@@ -231,7 +231,10 @@ def retest_figure(retest: RetestAnalysis, fmt: FigureFormat = "png") -> bytes:
                 if not exps:
                     continue
                 colour = controller_colour(cond[0])
-                data += [[e.original[metric] for e in exps], [e.noisy[metric] for e in exps]]
+                data += [
+                    [e.original[metric] for e in exps if e.original[metric] is not None],
+                    [e.noisy[metric] for e in exps if e.noisy[metric] is not None],
+                ]
                 colours += [_light(colour), to_rgba(colour)]
                 tick_pos.append(len(data) - 0.5)
                 ticks.append(condition_label(cond, named))

@@ -15,7 +15,7 @@ from typing import Any
 import pandas as pd
 
 from .comparisons import BodyComparison, GroupedComparison, GroupValues, analyse_conditions
-from .jsonsafe import fields_dict, json_safe
+from .jsonsafe import fields_dict, finite_or_none, json_safe
 from .rows import (
     GROUP_COLUMNS,
     RETEST_METRICS,
@@ -35,9 +35,10 @@ class RetestExperiment:
     controller: str
     learner: str
     run: int | None
-    original: dict[str, float]
-    noisy: dict[str, float]
-    delta: dict[str, float]
+    replays: int
+    original: dict[str, float | None]
+    noisy: dict[str, float | None]
+    delta: dict[str, float | None]
 
     def to_dict(self) -> dict[str, Any]:
         return fields_dict(self)
@@ -82,17 +83,17 @@ def retest_analysis(rows: RetestRows) -> RetestAnalysis:
         _order=[group_sort_key(k) for k in frame[GROUP_COLUMNS].itertuples(index=False)]
     )
     frame = frame.sort_values("_order", kind="stable").drop(columns="_order")
-    has_run = "run" in frame.columns
     experiments = [
         RetestExperiment(
             experiment_id=r["experiment_id"],
             body=r["body"],
             controller=r["controller"],
             learner=r["learner"],
-            run=int(r["run"]) if has_run and pd.notna(r["run"]) else None,
-            original={m: float(r[f"original_{m}"]) for m in RETEST_METRICS},
-            noisy={m: float(r[f"noisy_{m}"]) for m in RETEST_METRICS},
-            delta={m: float(r[f"delta_{m}"]) for m in RETEST_METRICS},
+            run=int(r["run"]) if pd.notna(r["run"]) else None,
+            replays=int(r["replays"]),
+            original={m: finite_or_none(r[f"original_{m}"]) for m in RETEST_METRICS},
+            noisy={m: finite_or_none(r[f"noisy_{m}"]) for m in RETEST_METRICS},
+            delta={m: finite_or_none(r[f"delta_{m}"]) for m in RETEST_METRICS},
         )
         for r in frame.to_dict("records")
     ]

@@ -20,9 +20,11 @@ Trial rows (one per finished trial)::
 Retest rows (one per retested experiment: its best trial replayed with noise)::
 
     experiment_id, body, controller, learner,
-    original_fitness, original_d_dir, original_d_dev,
+    original_fitness, original_d_dir, original_d_dev,   floats (D_dir, D_dev may be None)
     noisy_fitness, noisy_d_dir, noisy_d_dev,
     run (optional int)
+
+    Several rows of one experiment (replays with other noise seeds) are averaged.
 
 Per-experiment ``trials_total`` (the number of trials the experiment is meant to have)
 is passed separately, as a mapping experiment_id -> total or one int for all; an
@@ -79,11 +81,11 @@ class RetestRow:
     controller: str
     learner: str
     original_fitness: float
-    original_d_dir: float
-    original_d_dev: float
+    original_d_dir: float | None
+    original_d_dev: float | None
     noisy_fitness: float
-    noisy_d_dir: float
-    noisy_d_dev: float
+    noisy_d_dir: float | None
+    noisy_d_dev: float | None
     run: int | None = None
 
 
@@ -149,19 +151,35 @@ def trial_frame(rows: TrialRows) -> pd.DataFrame:
 
 
 def retest_frame(rows: RetestRows) -> pd.DataFrame:
-    """Validated retest rows as a DataFrame; rows with a non-finite value are dropped."""
+    """Validated retest rows as a DataFrame, one row per experiment.
+
+    A row without a finite original or noisy fitness is dropped; a missing D_dir or
+    D_dev stays NaN (the summaries skip it). An experiment replayed several times (the
+    database allows one retest per noise seed) is averaged into one row, with the count
+    in ``replays``: the experiment, not the replay, is the unit the tests count (N_e).
+    """
     frame = _frame(rows, RETEST_COLUMNS, "retest")
     keep = RETEST_COLUMNS + (["run"] if "run" in frame.columns else [])
     frame = frame[keep].copy()
+    if "run" not in frame.columns:
+        frame["run"] = np.nan
     values = [c for c in RETEST_COLUMNS if c.startswith(("original_", "noisy_"))]
     for col in values:
         frame[col] = pd.to_numeric(frame[col], errors="coerce").astype(float)
     for col in GROUP_COLUMNS:
         frame[col] = frame[col].astype(str)
-    frame = frame[np.isfinite(frame[values].to_numpy()).all(axis=1)]
-    if frame["experiment_id"].duplicated().any():
-        raise ValueError("an experiment is retested twice")
-    return frame.reset_index(drop=True)
+    frame["run"] = pd.to_numeric(frame["run"], errors="coerce")
+    fitness = frame[["original_fitness", "noisy_fitness"]].to_numpy()
+    frame = frame[np.isfinite(fitness).all(axis=1)]
+    frame[values] = frame[values].where(np.isfinite(frame[values].to_numpy()))
+    per_exp = frame.groupby("experiment_id", sort=False)[[*GROUP_COLUMNS, "run"]].nunique()
+    if (per_exp > 1).any(axis=None):
+        raise ValueError("an experiment's retest rows disagree on body, controller, learner or run")
+    agg: dict[str, tuple[str, str]] = {c: (c, "first") for c in [*GROUP_COLUMNS, "run"]}
+    agg |= {c: (c, "mean") for c in values}
+    agg["replays"] = ("original_fitness", "size")
+    out = frame.groupby("experiment_id", sort=False).agg(**agg).reset_index()
+    return out[["experiment_id", *GROUP_COLUMNS, "run", *values, "replays"]]
 
 
 @dataclass(frozen=True)

@@ -144,8 +144,10 @@ def _check_groups(**groups: np.ndarray) -> NotEnoughData | None:
 
 
 def summary(values: Any) -> Summary:
-    """n, mean and SD of a sample (mean None when empty, SD None when n < 2)."""
+    """n, mean and SD of the finite values of a sample (mean None when there are none,
+    SD None below two)."""
     x = _array(values)
+    x = x[np.isfinite(x)]
     mean = float(np.mean(x)) if x.size else None
     std = float(np.std(x, ddof=1)) if x.size >= 2 else None
     return Summary(n=int(x.size), mean=mean, std=std)

@@ -13,7 +13,7 @@ from service.analysis.figures import (
     retest_figure,
 )
 from service.analysis.retest import retest_analysis
-from service.analysis.rows import TrialRow
+from service.analysis.rows import RetestRow, TrialRow
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -68,6 +68,14 @@ def test_not_enough_data_does_not_crash():
     rows = [TrialRow("e1", "spider", "open_loop", "bo", 0, n, 0.1 * n) for n in (1, 2, 3)]
     assert_png(curves_figure(learning_curves(rows, trials_total=5)))
     assert_svg(end_values_figure(end_value_stats(rows), "svg"))
+
+
+def test_retest_figure_with_missing_distances():
+    rows = [
+        RetestRow("x1", "gecko", "open_loop", "bo", 1.0, None, None, 0.5, None, None),
+        RetestRow("x2", "snake", "imc_reservoir", "bo", 2.0, 1.5, 0.2, 1.5, 1.2, 0.4),
+    ]
+    assert_png(retest_figure(retest_analysis(rows)))
 
 
 def test_bad_format_or_name():

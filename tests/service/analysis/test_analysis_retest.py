@@ -96,8 +96,41 @@ def test_retest_rows_and_not_enough_data():
     json.dumps(d, allow_nan=False)
 
 
-def test_empty_and_duplicate():
+def test_empty_and_inconsistent_rows():
     assert retest_analysis([]).experiments == []
-    row = RetestRow("x1", "babyb", "open_loop", "bo", 1.0, 1.0, 0.1, 0.5, 0.8, 0.3)
+    assert retest_analysis([]).to_dict()["per_body"] == []
+    a = RetestRow("x1", "babyb", "open_loop", "bo", 1.0, 1.0, 0.1, 0.5, 0.8, 0.3)
+    b = RetestRow("x1", "babyb", "imc_reservoir", "bo", 1.0, 1.0, 0.1, 0.7, 0.9, 0.2)
     with pytest.raises(ValueError):
-        retest_analysis([row, row])
+        retest_analysis([a, b])
+
+
+def test_replays_of_one_experiment_are_averaged():
+    rows = [
+        RetestRow("x1", "babyb", "open_loop", "bo", 1.0, 1.0, 0.1, 0.5, 0.8, 0.3, run=2),
+        RetestRow("x1", "babyb", "open_loop", "bo", 1.0, 1.0, 0.1, 0.7, 0.6, 0.1, run=2),
+        RetestRow("x2", "babyb", "open_loop", "bo", 2.0, 1.5, 0.2, 1.5, 1.2, 0.4, run=3),
+    ]
+    res = retest_analysis(rows)
+    assert [e.replays for e in res.experiments] == [2, 1]
+    x1 = res.experiments[0]
+    assert x1.noisy["fitness"] == pytest.approx(0.6)
+    assert x1.delta["fitness"] == pytest.approx(-0.4)
+    assert x1.delta["d_dev"] == pytest.approx(0.1)
+    fitness = next(m for m in res.metrics if m.metric == "fitness")
+    assert fitness.delta.n == 2  # experiments, not replays
+    assert fitness.delta.mean == pytest.approx((-0.4 - 0.5) / 2)
+
+
+def test_missing_distances_keep_the_fitness():
+    rows = [
+        RetestRow("x1", "gecko", "open_loop", "bo", 1.0, None, None, 0.5, None, None),
+        RetestRow("x2", "gecko", "open_loop", "bo", 2.0, 1.5, 0.2, 1.5, 1.2, 0.4),
+        RetestRow("x3", "gecko", "open_loop", "bo", float("nan"), 1.5, 0.2, 1.5, 1.2, 0.4),
+    ]
+    res = retest_analysis(rows)
+    assert [e.experiment_id for e in res.experiments] == ["x1", "x2"]
+    assert res.experiments[0].delta == {"fitness": -0.5, "d_dir": None, "d_dev": None}
+    d_dir = next(m for m in res.metrics if m.metric == "d_dir")
+    assert d_dir.original.n == 1 and d_dir.original.std is None
+    json.dumps(res.to_dict(), allow_nan=False)
