@@ -100,8 +100,7 @@ class Database:
             yield session
             if write:
                 session.commit()
-            else:
-                session.rollback()
+            # A read session just closes: its objects stay loaded (detached), not expired.
         except BaseException:
             session.rollback()
             raise

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import re
 from collections.abc import Sequence
 from typing import Any
 
@@ -49,11 +50,13 @@ def derive_seed(grid_seed: int, body: str, run: int) -> int:
 
 
 def _spec_error(exc: ValueError) -> InvalidInput:
+    """The worker spec's ValueError as a 422, located at the first field it names."""
     msg = str(exc)
-    head = msg.split()[0].rstrip(":").split(".")[0] if msg else ""
-    field = {"trials": "trials", "body": "bodies", "controller": "controllers"}.get(head, head)
-    if head not in SPEC_FIELDS:
-        field = "grid"
+    found = [(m.start(), f) for f in SPEC_FIELDS if (m := re.search(rf"\b{f}\b", msg))]
+    field = min(found)[1] if found else "grid"
+    field = {"body": "bodies", "controller": "controllers", "learner": "learners"}.get(
+        field, field
+    )
     return InvalidInput(("body", field), msg)
 
 
