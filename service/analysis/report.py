@@ -303,6 +303,7 @@ NOTES = [
     "- Paired t-test over bodies: df = bodies − 1; paired d = mean of the differences / "
     "SD of the differences.",
     "- F-test: F = var_a / var_b, two-sided p. Shapiro-Wilk needs n ≥ 3.",
+    "- d keeps its sign: positive where a (the first of a pair) is the larger.",
     '- Stars: * p < 0.05, ** p < 0.01. "not enough data": a group with n < 2 or zero variance.',
     "",
 ]
