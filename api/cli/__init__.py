@@ -10,7 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from api.cli import bodies, run
+from api.cli import bodies, remote, run
 from api.cli.errors import CliError, UsageError
 
 
@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     subs = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
     bodies.register(subs)
     run.register(subs)
+    remote.register(subs)
     return parser
 
 

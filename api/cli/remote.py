@@ -1,0 +1,275 @@
+"""The CLI commands that talk to a running service over REST.
+
+``serve`` starts one; ``submit``, ``status``, ``experiments``, ``trials``, ``cancel``,
+``resume``, ``extend``, ``curves``, ``stats``, ``retest`` and ``report`` use it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from api.cli.client import Client, ClientSettings
+from api.cli.errors import UsageError
+from api.cli.progress import format_seconds
+
+API = "/api/v1"
+STATES = ("queued", "running", "completed", "failed", "cancelled")
+
+
+def register(subs: argparse._SubParsersAction) -> None:
+    serve = subs.add_parser("serve", help="start the service (REST API, dashboard, dispatcher)")
+    serve.add_argument("--host", help="listen address (default 127.0.0.1, NURSERY_HOST)")
+    serve.add_argument("--port", type=int, help="port (default 8000, NURSERY_PORT)")
+    serve.set_defaults(handler=_serve)
+
+    def client_parser(name: str, help_text: str) -> argparse.ArgumentParser:
+        p = subs.add_parser(name, help=help_text)
+        p.add_argument("--url", help="the service (default NURSERY_URL or http://127.0.0.1:8000)")
+        return p
+
+    p = client_parser("submit", "submit a grid from a YAML or JSON file")
+    p.add_argument("file")
+    p.add_argument("--wait", action="store_true", help="follow its progress until it ends")
+    p.set_defaults(handler=_submit)
+
+    p = client_parser("status", "progress of every grid, or of one grid and its experiments")
+    p.add_argument("grid", nargs="?", type=int)
+    p.add_argument("--watch", action="store_true", help="redraw until the grid(s) end")
+    p.add_argument("--interval", type=float, default=2.0)
+    p.set_defaults(handler=_status)
+
+    p = client_parser("experiments", "list experiments")
+    p.add_argument("--grid", type=int)
+    p.add_argument("--state", choices=STATES)
+    p.add_argument("-f", "--format", choices=["table", "json"], default="table")
+    p.set_defaults(handler=_experiments)
+
+    p = client_parser("trials", "the trials of one experiment")
+    p.add_argument("experiment", type=int)
+    p.add_argument("-f", "--format", choices=["table", "json", "csv"], default="table")
+    p.set_defaults(handler=_trials)
+
+    for action in ("cancel", "resume"):
+        p = client_parser(action, f"{action} an experiment")
+        p.add_argument("experiment", type=int)
+        p.set_defaults(handler=_action, action=action)
+    p = client_parser("extend", "add trials to an experiment")
+    p.add_argument("experiment", type=int)
+    p.add_argument("trials", type=int)
+    p.set_defaults(handler=_extend)
+
+    p = client_parser("curves", "learning curves of a grid (JSON)")
+    p.add_argument("grid", type=int)
+    p.add_argument("--kind", choices=["best", "raw"], default="best")
+    p.set_defaults(handler=_analysis, what="curves")
+    p = client_parser("stats", "the thesis' statistics of a grid (JSON)")
+    p.add_argument("grid", type=int)
+    p.set_defaults(handler=_analysis, what="stats")
+    p = client_parser("retest", "run (--sigma) or show the noise retest of a grid")
+    p.add_argument("grid", type=int)
+    p.add_argument("--sigma", type=float, help="start a retest with this noise")
+    p.add_argument("--controllers", nargs="+", help="controllers to retest (default all)")
+    p.set_defaults(handler=_retest)
+    p = client_parser("report", "the grid's report (Markdown, or HTML with --html)")
+    p.add_argument("grid", type=int)
+    p.add_argument("--html", action="store_true")
+    p.add_argument("--out", help="write to this file instead of printing")
+    p.set_defaults(handler=_report)
+
+
+def _client(args: argparse.Namespace) -> Client:
+    settings = ClientSettings()
+    return Client(args.url or settings.url, settings.token)
+
+
+def _serve(args: argparse.Namespace) -> int:
+    from api.app import serve
+    from service.settings import Settings
+
+    overrides = {k: v for k, v in (("host", args.host), ("port", args.port)) if v is not None}
+    try:
+        settings = Settings(**overrides)
+    except ValueError as exc:
+        raise UsageError(" ".join(str(exc).split())) from None
+    print(f"nursery serving on http://{settings.host}:{settings.port}/ "
+          f"(database {settings.db_url})", file=sys.stderr)
+    serve(settings)
+    return 0
+
+
+def load_grid_file(path: str) -> dict[str, Any]:
+    """A grid request from a YAML or JSON file (JSON is YAML, so one parser reads both)."""
+    file = Path(path)
+    if not file.is_file():
+        raise UsageError(f"no such file: {path}")
+    try:
+        data = yaml.safe_load(file.read_text())
+    except yaml.YAMLError as exc:
+        raise UsageError(f"{path}: not YAML or JSON ({' '.join(str(exc).split())})") from None
+    if not isinstance(data, dict):
+        raise UsageError(f"{path}: a grid file must be a mapping (name, bodies, controllers...)")
+    return data
+
+
+def _submit(args: argparse.Namespace) -> int:
+    grid = load_grid_file(args.file)
+    client = _client(args)
+    created = client.post(f"{API}/grids", grid)
+    print(f"grid {created['id']}: {len(created['experiment_ids'])} experiments queued")
+    if args.wait:
+        _watch(client, created["id"], interval=2.0)
+    return 0
+
+
+def _bar(done: int, total: int, width: int = 24) -> str:
+    filled = int(width * done / total) if total else width
+    return "#" * filled + "-" * (width - filled)
+
+
+def _grid_line(g: dict[str, Any], elapsed_rate: float | None = None) -> str:
+    states = ", ".join(f"{v} {k}" for k, v in g["states"].items() if v)
+    left = ""
+    if elapsed_rate and g["trials_done"] < g["trials_total"]:
+        left = f" left {format_seconds((g['trials_total'] - g['trials_done']) / elapsed_rate)}"
+    return (f"grid {g['id']:>4} {g['name'][:24]:24} [{_bar(g['trials_done'], g['trials_total'])}]"
+            f" {g['trials_done']}/{g['trials_total']} trials ({states}){left}")
+
+
+def _experiment_line(e: dict[str, Any]) -> str:
+    best = "-" if e["best_fitness"] is None else f"{e['best_fitness']:.3f}"
+    reason = f"  {e['reason']}" if e.get("reason") else ""
+    return (f"  exp {e['id']:>5} {e['body']:8} {e['controller']:13} {e['learner']:6} "
+            f"run {e['run']:<3} {e['state']:9} [{_bar(e['trials_done'], e['trials_total'], 16)}]"
+            f" {e['trials_done']}/{e['trials_total']} best {best}{reason}")
+
+
+def _print_status(client: Client, grid: int | None, rates: dict[int, float] | None = None) -> bool:
+    """Prints the status; True while something is queued or running."""
+    rates = rates or {}
+    if grid is None:
+        grids = client.get(f"{API}/grids")["data"]
+        if not grids:
+            print("no grids yet: nursery submit GRID.yaml")
+        for g in grids:
+            print(_grid_line(g, rates.get(g["id"])))
+        return any(g["states"]["queued"] or g["states"]["running"] for g in grids)
+    g = client.get(f"{API}/grids/{grid}")
+    print(_grid_line(g, rates.get(g["id"])))
+    for e in client.get(f"{API}/experiments", grid_id=grid)["data"]:
+        print(_experiment_line(e))
+    return bool(g["states"]["queued"] or g["states"]["running"])
+
+
+def _watch(client: Client, grid: int | None, interval: float) -> None:
+    """Redraws the status until nothing is left to run; time left from the trial rate."""
+    first: dict[int, tuple[float, int]] = {}
+    while True:
+        grids = ([client.get(f"{API}/grids/{grid}")] if grid is not None
+                 else client.get(f"{API}/grids")["data"])
+        now = time.monotonic()
+        rates = {}
+        for g in grids:
+            t0, n0 = first.setdefault(g["id"], (now, g["trials_done"]))
+            if now > t0 and g["trials_done"] > n0:
+                rates[g["id"]] = (g["trials_done"] - n0) / (now - t0)
+        if sys.stdout.isatty():
+            sys.stdout.write("\x1b[H\x1b[2J")
+        active = _print_status(client, grid, rates)
+        sys.stdout.flush()
+        if not active:
+            return
+        time.sleep(interval)
+
+
+def _status(args: argparse.Namespace) -> int:
+    client = _client(args)
+    if args.watch:
+        _watch(client, args.grid, args.interval)
+    else:
+        _print_status(client, args.grid)
+    return 0
+
+
+def _experiments(args: argparse.Namespace) -> int:
+    rows = _client(args).get(f"{API}/experiments", grid_id=args.grid, state=args.state)
+    if args.format == "json":
+        print(json.dumps(rows["data"], indent=2))
+    else:
+        for e in rows["data"]:
+            print(_experiment_line(e).strip())
+        print(f"{rows['count']} experiments")
+    return 0
+
+
+def _trials(args: argparse.Namespace) -> int:
+    client = _client(args)
+    path = f"{API}/experiments/{args.experiment}/trials"
+    if args.format == "csv":
+        sys.stdout.write(client.get_text(path, format="csv"))
+        return 0
+    rows = client.get(path)["data"]
+    if args.format == "json":
+        print(json.dumps(rows, indent=2))
+        return 0
+    print(f"{'trial':>5} {'fitness':>10} {'d_dir':>8} {'d_dev':>8} {'track':>7} {'best':>10}")
+    best = None
+    for r in rows:
+        best = r["fitness"] if best is None else max(best, r["fitness"])
+        track = r.get("tracking_error")
+        track_text = "-" if track is None else f"{track:.3f}"
+        print(f"{r['number']:>5} {r['fitness']:>10.4f} {r['d_dir']:>8.3f} {r['d_dev']:>8.3f} "
+              f"{track_text:>7} {best:>10.4f}")
+    return 0
+
+
+def _action(args: argparse.Namespace) -> int:
+    e = _client(args).post(f"{API}/experiments/{args.experiment}/{args.action}")
+    print(_experiment_line(e).strip())
+    return 0
+
+
+def _extend(args: argparse.Namespace) -> int:
+    if args.trials < 1:
+        raise UsageError("trials to add must be at least 1")
+    e = _client(args).post(f"{API}/experiments/{args.experiment}/extend", {"trials": args.trials})
+    print(_experiment_line(e).strip())
+    return 0
+
+
+def _analysis(args: argparse.Namespace) -> int:
+    params = {"kind": args.kind} if args.what == "curves" else {}
+    print(json.dumps(_client(args).get(f"{API}/grids/{args.grid}/{args.what}", **params),
+                     indent=2))
+    return 0
+
+
+def _retest(args: argparse.Namespace) -> int:
+    client = _client(args)
+    if args.sigma is not None:
+        if args.sigma < 0:
+            raise UsageError("--sigma must be >= 0")
+        body: dict[str, Any] = {"sigma": args.sigma}
+        if args.controllers:
+            body["controllers"] = args.controllers
+        print(json.dumps(client.post(f"{API}/grids/{args.grid}/retest", body), indent=2))
+        return 0
+    print(json.dumps(client.get(f"{API}/grids/{args.grid}/retest"), indent=2))
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    text = _client(args).get_text(f"{API}/grids/{args.grid}/report",
+                                  format="html" if args.html else "markdown")
+    if args.out:
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out}")
+    else:
+        sys.stdout.write(text)
+    return 0

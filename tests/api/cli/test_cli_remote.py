@@ -1,0 +1,131 @@
+"""The CLI against a real service (real SQLite file, real local Ray, real HTTP)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import pytest
+
+from api.cli import main
+from tests.service.support import ServerThread, ensure_ray, settings_for, wait_for
+
+GRID = """\
+name: cli-tiny
+bodies: [gecko]
+controllers: [open_loop]
+runs: 2
+trials: 3
+trial_seconds: 1
+seed: 9
+"""
+
+
+@pytest.fixture(scope="module")
+def service(tmp_path_factory: pytest.TempPathFactory):
+    from api.app import create_app
+
+    ensure_ray()
+    tmp = tmp_path_factory.mktemp("cli-service")
+    app = create_app(settings_for(tmp))
+    with ServerThread(app) as server:
+        yield server
+
+
+def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.fixture(scope="module")
+def finished_grid(service, tmp_path_factory) -> int:
+    grid_file = tmp_path_factory.mktemp("grid") / "grid.yaml"
+    grid_file.write_text(GRID)
+    assert main(["submit", str(grid_file), "--url", service.url, "--wait"]) == 0
+    import httpx
+
+    grids = httpx.get(f"{service.url}/api/v1/grids").json()["data"]
+    return next(g["id"] for g in grids if g["name"] == "cli-tiny")
+
+
+def test_submit_and_status_show_a_finished_grid(service, finished_grid, capsys) -> None:
+    code, out, _ = run_cli(capsys, "status", str(finished_grid), "--url", service.url)
+    assert code == 0
+    lines = out.splitlines()
+    assert "cli-tiny" in lines[0] and "6/6 trials" in lines[0] and "2 completed" in lines[0]
+    assert sum("completed" in line and "3/3" in line for line in lines[1:]) == 2
+    code, out, _ = run_cli(capsys, "status", "--url", service.url)
+    assert code == 0 and "cli-tiny" in out
+
+
+def test_experiments_and_trials_in_every_format(service, finished_grid, capsys) -> None:
+    code, out, _ = run_cli(capsys, "experiments", "--grid", str(finished_grid), "-f", "json",
+                           "--url", service.url)
+    assert code == 0
+    exps = json.loads(out)
+    assert [e["state"] for e in exps] == ["completed", "completed"]
+    exp = exps[0]["id"]
+    code, out, _ = run_cli(capsys, "trials", str(exp), "-f", "json", "--url", service.url)
+    rows = json.loads(out)
+    assert [r["number"] for r in rows] == [1, 2, 3]
+    code, out, _ = run_cli(capsys, "trials", str(exp), "-f", "csv", "--url", service.url)
+    table = list(csv.DictReader(io.StringIO(out)))
+    assert [float(r["fitness"]) for r in table] == [r["fitness"] for r in rows]
+    assert "params_12" in table[0]  # gecko: 13 weights
+    code, out, _ = run_cli(capsys, "trials", str(exp), "--url", service.url)
+    assert code == 0 and len(out.splitlines()) == 4  # header + 3 trials
+
+
+def test_extend_a_finished_experiment_runs_more_trials(service, finished_grid, capsys) -> None:
+    import httpx
+
+    exp = httpx.get(f"{service.url}/api/v1/experiments",
+                    params={"grid_id": finished_grid}).json()["data"][1]["id"]
+    code, out, _ = run_cli(capsys, "extend", str(exp), "2", "--url", service.url)
+    assert code == 0 and "/5" in out
+    done = wait_for(lambda: (e := httpx.get(f"{service.url}/api/v1/experiments/{exp}").json())
+                    ["state"] == "completed" and e, timeout=120)
+    assert done["trials_done"] == 5
+    # resuming a completed experiment is an illegal transition: the service says 409
+    code, _, err = run_cli(capsys, "resume", str(exp), "--url", service.url)
+    assert code == 1 and err.count("\n") == 1 and "HTTP 409" in err
+
+
+def test_service_errors_exit_1_with_one_line(service, capsys, tmp_path: Path) -> None:
+    code, _, err = run_cli(capsys, "trials", "999999", "--url", service.url)
+    assert code == 1 and "HTTP 404" in err and err.count("\n") == 1
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(GRID.replace("gecko", "dragon"))
+    code, _, err = run_cli(capsys, "submit", str(bad), "--url", service.url)
+    assert code == 1 and "HTTP 422" in err and "dragon" in err and err.count("\n") == 1
+
+
+def test_unreachable_service_exits_1(capsys) -> None:
+    code, _, err = run_cli(capsys, "status", "--url", "http://127.0.0.1:9")
+    assert code == 1 and "cannot reach the service" in err
+
+
+@pytest.mark.parametrize("content, problem", [
+    (None, "no such file"),
+    ("name: [unclosed\n", "not YAML or JSON"),
+    ("- just\n- a list\n", "must be a mapping"),
+])
+def test_bad_grid_files_exit_2(content, problem, tmp_path: Path, capsys) -> None:
+    path = tmp_path / "grid.yaml"
+    if content is not None:
+        path.write_text(content)
+    code, _, err = run_cli(capsys, "submit", str(path), "--url", "http://127.0.0.1:9")
+    assert code == 2 and problem in err and err.count("\n") == 1
+
+
+def test_a_json_grid_file_is_accepted(service, tmp_path: Path, capsys) -> None:
+    import yaml
+
+    path = tmp_path / "grid.json"
+    grid = yaml.safe_load(GRID) | {"name": "cli-json", "runs": 1, "trials": 1}
+    path.write_text(json.dumps(grid))
+    code, out, _ = run_cli(capsys, "submit", str(path), "--url", service.url)
+    assert code == 0 and "1 experiments queued" in out
