@@ -164,3 +164,35 @@ class ServerThread:
     def __exit__(self, *exc: object) -> None:
         self.server.should_exit = True
         self.thread.join(30)
+
+
+# ------------------------------------------------------------- reference runs
+
+
+def reference_trials(exp: dict[str, Any]) -> list[dict[str, Any]]:
+    """The trials of an uninterrupted in-process run of a stored experiment (public dict)."""
+    from workers.experiment import run_experiment
+    from workers.spec import ExperimentSpec
+
+    spec = ExperimentSpec(
+        body=exp["body"],
+        controller=exp["controller"],
+        learner=exp["learner"],
+        seed=exp["seed"],
+        trials=exp["trials_total"],
+        trial_seconds=exp["trial_seconds"],
+        learner_options=exp["learner_options"],
+        controller_options=exp["controller_options"],
+        target_direction=exp["target_direction"],
+    ).validate()
+    return [r.to_dict() for r in run_experiment(spec)]
+
+
+def assert_equal_to_reference(rows: list[dict[str, Any]], ref: list[dict[str, Any]]) -> None:
+    """Stored flat trial rows equal the reference run's bit for bit (params and results)."""
+    assert [r["number"] for r in rows] == [r["number"] for r in ref]
+    for got, want in zip(rows, ref, strict=True):
+        params = [got[f"params_{i}"] for i in range(len(want["params"]))]
+        assert params == want["params"], f"trial {want['number']}: params differ"
+        for k in ("fitness", "d_dir", "d_dev", "end_x", "end_y", "tracking_error"):
+            assert got[k] == want[k], f"trial {want['number']}: {k} {got[k]} != {want[k]}"

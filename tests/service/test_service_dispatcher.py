@@ -98,7 +98,8 @@ def test_failed_after_bounded_retries_then_resume(tmp_path):
 
 
 def test_cancel_running_and_queued(tmp_path):
-    n = make(tmp_path, FakeLauncher(delay=0.05), max_running=1)
+    fl = FakeLauncher(delay=0.05)
+    n = make(tmp_path, fl, max_running=1)
     _, (a, b) = grid(n, runs=2, trials=200)
     n.start()
     try:
@@ -118,6 +119,7 @@ def test_cancel_running_and_queued(tmp_path):
         with pytest.raises(Conflict):
             experiments.cancel(n.db, a)
         # resume continues from the last committed trial
+        fl.delay = 0.0
         experiments.resume(n.db, a)
         n.wake()
         wait_for(lambda: state(n, a) == "completed", 60)
