@@ -16,6 +16,7 @@ from the best few. The point returned is the best UCB among everything evaluated
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -143,9 +144,46 @@ class CholeskyUCB:
             self.prior_var = model.covar_module.outputscale.detach().reshape(())
         self.x = x
 
+        base = model.covar_module.base_kernel
+        self._matern52 = isinstance(base, MaternKernel) and base.nu == 2.5
+        if self._matern52:
+            ls = base.lengthscale.detach().reshape(-1)
+            self._x_scaled = x / ls
+            self._ls = ls
+
     def __call__(self, c: torch.Tensor) -> torch.Tensor:
         """UCB at ``(m, d)`` points, shape ``(m,)`` (differentiable in ``c``)."""
         k_cx = self.model.covar_module(c, self.x).to_dense()
+        return self._ucb_from_cross(k_cx)
+
+    def batch(self, c: torch.Tensor, chunk: int = 1024) -> torch.Tensor:
+        """UCB at ``(m, d)`` points without autograd, in chunks (the candidate sweep).
+
+        For the Matern 5/2 kernel the cross-covariance is computed in place from the
+        kernel module's own lengthscale and outputscale (equal to GPyTorch's to ~1e-9,
+        tested), which is several times faster than the module's generic path.
+        """
+        out = []
+        with torch.no_grad():
+            for i in range(0, c.shape[0], chunk):
+                part = c[i : i + chunk]
+                if self._matern52:
+                    s = torch.cdist(part / self._ls, self._x_scaled)
+                    s *= math.sqrt(5.0)
+                    k = s * s
+                    k /= 3.0
+                    k += s
+                    k += 1.0
+                    s.neg_()
+                    s.exp_()
+                    k *= s
+                    k *= self.prior_var
+                else:
+                    k = self.model.covar_module(part, self.x).to_dense()
+                out.append(self._ucb_from_cross(k))
+        return torch.cat(out)
+
+    def _ucb_from_cross(self, k_cx: torch.Tensor) -> torch.Tensor:
         mu = self.mean_const + k_cx @ self.alpha
         v = torch.linalg.solve_triangular(self.chol, k_cx.T, upper=False)
         var = (self.prior_var - (v * v).sum(0)).clamp_min(1e-12)
@@ -208,8 +246,7 @@ class BOLearner:
         cand = sobol.draw(opts.n_candidates, dtype=torch.float64)
         top_obs = xt[torch.argsort(torch.from_numpy(y), descending=True)[: opts.n_starts]]
         cand = torch.cat([cand, top_obs], dim=0)
-        with torch.no_grad():
-            values = ucb(cand)
+        values = ucb.batch(cand)
         best_i = int(torch.argmax(values))
         best_x, best_v = cand[best_i].clone(), float(values[best_i])
         if opts.n_starts and opts.refine_steps:
