@@ -148,3 +148,25 @@ def describe_error(exc: BaseException) -> str:
         text = f"{name}: {exc}"
     text = " ".join(text.split())
     return text[:2000]
+
+
+@ray.remote(num_cpus=1, max_retries=2)
+def replay_task(
+    spec: dict[str, Any],
+    params: list[float],
+    checkpoint_before: bytes | None,
+    noise_sigma: float,
+    noise_seed: int,
+) -> dict[str, Any]:
+    """Replays one trial (the noise retest) and returns the replay's result as a dict."""
+    import dataclasses
+
+    import torch
+
+    torch.set_num_threads(1)
+    from workers.experiment import replay_trial
+    from workers.spec import ExperimentSpec
+
+    es = ExperimentSpec.from_dict(dict(spec)).validate()
+    res = replay_trial(es, params, checkpoint_before, noise_sigma, noise_seed)
+    return res.to_dict() if hasattr(res, "to_dict") else dataclasses.asdict(res)

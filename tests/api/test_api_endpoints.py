@@ -1,0 +1,301 @@
+"""Every endpoint over real HTTP: a happy, a not-found and a bad-input case; auth.
+
+The app here runs without the dispatcher (no Ray): trials are written through the
+dispatcher's write path with synthetic records, as a worker's stream would be.
+"""
+
+from __future__ import annotations
+
+import httpx
+import pytest
+
+from api.app import create_app
+from db import store
+from service.dispatcher import Dispatcher
+from service.nursery import Nursery
+from tests.service.support import FakeLauncher, ServerThread, fake_record, settings_for
+
+TINY = "name: tiny\ncore:\n  front:\n    type: hinge\n    rotation: 0\n"
+GRID = {
+    "name": "g",
+    "bodies": ["spider", "gecko"],
+    "controllers": ["open_loop", "imc_vanilla"],
+    "runs": 2,
+    "trials": 3,
+    "trial_seconds": 1,
+    "seed": 11,
+}
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("api")
+    n = Nursery(settings_for(tmp, dispatch=False, max_grid_experiments=20))
+    app = create_app(nursery=n)
+    with ServerThread(app) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
+        yield n, c
+    n.close()
+
+
+def complete(n: Nursery, eid: int, upto: int | None = None) -> None:
+    """Writes an experiment's trials through the dispatcher's write path."""
+    with n.db.session() as s:
+        e = store.get_experiment(s, eid)
+        total, seed, ctrl = e.trials_total, e.seed, e.controller
+        assert store.claim(s, eid, "t")
+    spec = {"seed": seed, "controller": ctrl}
+    d = Dispatcher(n.settings, n.db, FakeLauncher())
+    msgs = [("trial", eid, "t", fake_record(spec, k)) for k in range(1, (upto or total) + 1)]
+    d.write(msgs + ([("end", eid, "t", None)] if upto is None else []))
+
+
+def count_rows(n: Nursery) -> tuple[int, int]:
+    with n.db.session(write=False) as s:
+        return store.list_grids(s)[1], store.list_experiments(s)[1]
+
+
+@pytest.fixture(scope="module")
+def grid(served):
+    n, c = served
+    r = c.post("/api/v1/grids", json=GRID)
+    assert r.status_code == 201, r.text
+    body = r.json()
+    complete(n, body["experiment_ids"][0])
+    complete(n, body["experiment_ids"][1])
+    return body
+
+
+def detail_locs(r):
+    return [tuple(d["loc"]) for d in r.json()["detail"]]
+
+
+# ------------------------------------------------------------------- health
+
+
+def test_health(served):
+    _, c = served
+    r = c.get("/health")
+    assert r.status_code == 200 and r.json()["status"] == "ok"
+    assert r.json()["dispatcher"] is False
+    assert c.get("/healthz").status_code == 404
+
+
+# -------------------------------------------------------------------- grids
+
+
+def test_create_grid_happy(served, grid):
+    assert len(grid["experiment_ids"]) == 2 * 2 * 2
+
+
+@pytest.mark.parametrize(
+    ("change", "loc"),
+    [
+        ({"bodies": ["spider", "nobody"]}, ("body", "bodies", 1)),
+        ({"controllers": ["pid"]}, ("body", "controllers", 0)),
+        ({"runs": 0}, ("body", "runs")),
+        ({"trials": 0}, ("body", "trials")),
+        ({"trials": 10_001}, ("body", "trials")),
+        ({"trial_seconds": 0}, ("body", "trial_seconds")),
+        ({"trial_seconds": 601}, ("body", "trial_seconds")),
+        ({"runs": 6}, ("body", "runs")),  # 24 experiments > cap 20
+        ({"learners": ["cmaes"]}, ("body", "learners", 0)),
+        ({"learner_options": {"nope": 1}}, ("body", "learner_options")),
+        ({"name": None}, ("body", "name")),
+        ({"colour": "red"}, ("body", "colour")),
+    ],
+)
+def test_create_grid_bad_input_names_field_writes_nothing(served, grid, change, loc):
+    n, c = served
+    before = count_rows(n)
+    r = c.post("/api/v1/grids", json={**GRID, **change})
+    assert r.status_code == 422, r.text
+    assert loc in detail_locs(r), r.json()
+    assert all(d["msg"] for d in r.json()["detail"])
+    assert count_rows(n) == before
+
+
+def test_create_grid_malformed_json(served, grid):
+    n, c = served
+    before = count_rows(n)
+    r = c.post(
+        "/api/v1/grids", content=b'{"name": "x", ', headers={"content-type": "application/json"}
+    )
+    assert r.status_code == 422 and r.json()["detail"][0]["type"] == "json_invalid"
+    assert count_rows(n) == before
+
+
+def test_list_grids(served, grid):
+    _, c = served
+    r = c.get("/api/v1/grids")
+    assert r.status_code == 200
+    assert r.json()["count"] >= 1 and r.json()["data"][0]["id"] == grid["id"]
+    assert c.get("/api/v1/grids?limit=0").status_code == 422
+
+
+def test_get_grid(served, grid):
+    _, c = served
+    g = c.get(f"/api/v1/grids/{grid['id']}").json()
+    assert g["states"]["completed"] == 2 and g["states"]["queued"] == 6
+    assert (g["trials_done"], g["trials_total"]) == (6, 24)
+    assert g["experiment_ids"] == grid["experiment_ids"]
+    assert c.get("/api/v1/grids/999").status_code == 404
+    assert c.get("/api/v1/grids/abc").status_code == 422
+
+
+# -------------------------------------------------------------- experiments
+
+
+def test_list_experiments(served, grid):
+    _, c = served
+    r = c.get(f"/api/v1/experiments?grid_id={grid['id']}&state=completed")
+    assert r.status_code == 200 and r.json()["count"] == 2
+    assert {e["id"] for e in r.json()["data"]} == set(grid["experiment_ids"][:2])
+    assert c.get("/api/v1/experiments?grid_id=999").status_code == 404
+    assert c.get("/api/v1/experiments?state=sleeping").status_code == 422
+
+
+def test_get_experiment(served, grid):
+    _, c = served
+    e = c.get(f"/api/v1/experiments/{grid['experiment_ids'][0]}").json()
+    for k in ("body", "controller", "learner", "seed", "state", "trials_done", "trials_total",
+              "best_fitness", "reason", "provenance"):
+        assert k in e
+    assert e["state"] == "completed" and e["trials_done"] == 3
+    assert e["provenance"]["mjcf_sha256"] and e["provenance"]["seed"] == e["seed"]
+    assert c.get("/api/v1/experiments/999").status_code == 404
+    assert c.get("/api/v1/experiments/x").status_code == 422
+
+
+def test_trials_json_and_csv_same_columns(served, grid):
+    _, c = served
+    eid = grid["experiment_ids"][0]
+    j = c.get(f"/api/v1/experiments/{eid}/trials").json()
+    assert j["count"] == 3 and [r["number"] for r in j["data"]] == [1, 2, 3]
+    row = j["data"][0]
+    want = {"number", "fitness", "d_dir", "d_dev", "params_0", "params_5", "wall_physics"}
+    assert want <= set(row)
+    r = c.get(f"/api/v1/experiments/{eid}/trials?format=csv")
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
+    lines = r.text.strip().splitlines()
+    header = lines[0].split(",")
+    assert header[:4] == ["number", "fitness", "d_dir", "d_dev"]
+    assert set(header) == set(row)
+    first = dict(zip(header, lines[1].split(","), strict=True))
+    assert float(first["fitness"]) == row["fitness"]
+    assert float(first["params_0"]) == row["params_0"]
+    assert c.get("/api/v1/experiments/999/trials").status_code == 404
+    assert c.get(f"/api/v1/experiments/{eid}/trials?format=xml").status_code == 422
+
+
+def test_cancel_resume_extend(served, grid):
+    n, c = served
+    queued = grid["experiment_ids"][2]
+    done = grid["experiment_ids"][0]
+    r = c.post(f"/api/v1/experiments/{queued}/cancel")
+    assert r.status_code == 200 and r.json()["state"] == "cancelled"
+    assert c.post(f"/api/v1/experiments/{queued}/cancel").status_code == 409
+    r = c.post(f"/api/v1/experiments/{queued}/resume")
+    assert r.status_code == 200 and r.json()["state"] == "queued"
+    assert c.post(f"/api/v1/experiments/{done}/resume").status_code == 409  # completed
+    r = c.post(f"/api/v1/experiments/{done}/extend", json={"trials": 2})
+    assert r.status_code == 200 and r.json()["state"] == "queued"
+    assert r.json()["trials_total"] == 5
+    for action in ("cancel", "resume"):
+        assert c.post(f"/api/v1/experiments/999/{action}").status_code == 404
+    assert c.post("/api/v1/experiments/999/extend", json={"trials": 1}).status_code == 404
+    for bad in ({"trials": 0}, {"trials": 10_001}, {}, {"trials": "many"}):
+        r = c.post(f"/api/v1/experiments/{done}/extend", json=bad)
+        assert r.status_code == 422 and ("body", "trials") in detail_locs(r)
+    assert c.post("/api/v1/experiments/abc/cancel").status_code == 422
+
+
+# ------------------------------------------------------------------- bodies
+
+
+def test_bodies(served):
+    _, c = served
+    r = c.get("/api/v1/bodies")
+    names = [b["name"] for b in r.json()["data"]]
+    assert names[:6] == ["spider", "gecko", "snake", "babyA", "babyB", "6677"]
+    b = c.get("/api/v1/bodies/spider").json()
+    assert b["hinges"] == 8 and b["weight_count"] == 18 and b["builtin"]
+    assert c.get("/api/v1/bodies/nobody").status_code == 404
+
+
+def test_post_body_then_use_it(served):
+    n, c = served
+    r = c.post("/api/v1/bodies", json={"name": "tiny", "yaml": TINY})
+    assert r.status_code == 201, r.text
+    assert r.json()["hinges"] == 1
+    assert c.get("/api/v1/bodies/tiny").json()["yaml"] == TINY
+    r = c.post("/api/v1/grids", json={**GRID, "bodies": ["tiny"], "runs": 1})
+    assert r.status_code == 201
+    # taken name, invalid body, malformed request: 422 and nothing stored
+    assert c.post("/api/v1/bodies", json={"name": "tiny", "yaml": TINY}).status_code == 422
+    bad = "core:\n  left:\n    type: hinge\n    front:\n      type: wheel\n"
+    r = c.post("/api/v1/bodies", json={"name": "bad", "yaml": bad})
+    assert r.status_code == 422 and "core.left.front" in r.json()["detail"][0]["msg"]
+    assert ("body", "yaml") in detail_locs(r)
+    assert c.post("/api/v1/bodies", json={"name": "x"}).status_code == 422
+    assert c.get("/api/v1/bodies/bad").status_code == 404
+
+
+# ----------------------------------------------------------------- analysis
+
+
+def test_curves_and_stats(served, grid):
+    _, c = served
+    r = c.get(f"/api/v1/grids/{grid['id']}/curves")
+    assert r.status_code == 200
+    body = r.json()
+    assert body["partial"] is True and body["curves"]
+    assert c.get("/api/v1/grids/999/curves").status_code == 404
+    assert c.get(f"/api/v1/grids/{grid['id']}/curves?kind=worst").status_code == 422
+    assert c.get(f"/api/v1/grids/{grid['id']}/stats").status_code == 200
+    assert c.get("/api/v1/grids/999/stats").status_code == 404
+    assert c.get(f"/api/v1/grids/{grid['id']}/stats?complete_only=maybe").status_code == 422
+
+
+def test_figures_and_report(served, grid):
+    _, c = served
+    r = c.get(f"/api/v1/grids/{grid['id']}/figures/curves")
+    assert r.status_code == 200 and r.content[:4] == b"\x89PNG"
+    r = c.get(f"/api/v1/grids/{grid['id']}/figures/end_values?format=svg")
+    assert r.status_code == 200 and b"<svg" in r.content[:500]
+    assert c.get("/api/v1/grids/999/figures/curves").status_code == 404
+    assert c.get(f"/api/v1/grids/{grid['id']}/figures/pie").status_code == 422
+    r = c.get(f"/api/v1/grids/{grid['id']}/report")
+    assert r.status_code == 200 and r.text.startswith("# Grid")
+    assert c.get(f"/api/v1/grids/{grid['id']}/report?format=html").text.startswith("<!DOCTYPE")
+    assert c.get("/api/v1/grids/999/report").status_code == 404
+    assert c.get(f"/api/v1/grids/{grid['id']}/report?format=pdf").status_code == 422
+
+
+def test_retest_read_and_errors(served, grid):
+    _, c = served
+    r = c.get(f"/api/v1/grids/{grid['id']}/retest")
+    assert r.status_code == 200 and r.json()["count"] == 0
+    assert c.get("/api/v1/grids/999/retest").status_code == 404
+    assert c.post("/api/v1/grids/999/retest", json={}).status_code == 404
+    r = c.post(f"/api/v1/grids/{grid['id']}/retest", json={"noise_sigma": -1})
+    assert r.status_code == 422 and ("body", "noise_sigma") in detail_locs(r)
+
+
+# --------------------------------------------------------------------- auth
+
+
+def test_token_required_except_health(tmp_path):
+    n = Nursery(settings_for(tmp_path, dispatch=False, token="s3cret"))
+    app = create_app(nursery=n)
+    with ServerThread(app) as srv, httpx.Client(base_url=srv.url) as c:
+        assert c.get("/health").status_code == 200
+        r = c.get("/api/v1/grids")
+        assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
+        assert c.get("/api/v1/grids", headers={"Authorization": "Bearer nope"}).status_code == 401
+        assert c.get("/api/v1/grids", headers={"Authorization": "s3cret"}).status_code == 401
+        r = c.post("/api/v1/grids", content=b"{", headers={"content-type": "application/json"})
+        assert r.status_code == 401  # checked before the body is parsed
+        ok = c.get("/api/v1/grids", headers={"Authorization": "Bearer s3cret"})
+        assert ok.status_code == 200
+        assert c.get("/docs").status_code == 401
+    n.close()
