@@ -30,7 +30,8 @@ class ExperimentSpec:
         trial_seconds: simulated seconds per trial (a multiple of 0.125 s).
         learner_options: see :class:`workers.learners.bo.BOOptions` (thesis defaults).
         controller_options: IMC options (``init``: default | thesis, ``lr``, ``beta1``,
-            ``beta2``, ``eps``, ``weight_decay``, ``impl``: fast | torch) and CPG options
+            ``beta2``, ``eps``, ``weight_decay``, ``feedback``: bool (ablation),
+            ``impl``: fast | torch) and CPG options
             (``coupling``: antisymmetric | symmetric, ``integrator``: heun | exact).
         target_direction: target direction relative to the initial heading, rad.
         body_yaml: a custom body's YAML text; when given it overrides ``body``.

@@ -56,20 +56,26 @@ def test_open_loop_commands_next_reference():
     assert ol.prediction_error() is None and ol.state_arrays() == {}
 
 
-@pytest.mark.parametrize("variant", ["vanilla", "reservoir"])
-def test_fast_path_agrees_with_nn_module(variant, fake_plant):
+@pytest.mark.parametrize(("variant", "extra", "trials", "steps"), [
+    ("vanilla", {}, 2, 240), ("reservoir", {}, 2, 240), ("vanilla", {"feedback": False}, 2, 240),
+    # N(0, 1) init saturates tanh; Adam then turns rounding-level gradients into full
+    # steps, so the two paths part after ~90-190 steps (see docs/imc.md): a short horizon.
+    ("reservoir", {"init": "thesis"}, 1, 60), ("vanilla", {"init": "thesis"}, 1, 60),
+])
+def test_fast_path_agrees_with_nn_module(variant, extra, trials, steps, fake_plant):
     body = load_body("spider")
     k = body.hinge_count
     ref = CPGNetwork.from_body(body, np.random.default_rng(1).uniform(size=18)).reference(240)
     r = ref.normalised
-    fast = IMCController(k, IMCConfig(variant=variant), np.random.default_rng(5))
-    slow = TorchIMCController(k, IMCConfig(variant=variant), np.random.default_rng(5))
+    config = IMCConfig(variant=variant, **extra)
+    fast = IMCController(k, config, np.random.default_rng(5))
+    slow = TorchIMCController(k, config, np.random.default_rng(5))
     np.testing.assert_array_equal(fast.params, slow.flat_params())
     pa, pb = fake_plant(k), fake_plant(k)
     worst = 0.0
-    for _trial in range(2):
+    for _trial in range(trials):
         pa.reset(), pb.reset(), fast.reset_trial(), slow.reset_trial()
-        for t in range(240):
+        for t in range(steps):
             ua, ub = fast.command(pa.y(), r[t + 1]), slow.command(pb.y(), r[t + 1])
             worst = max(worst, float(np.abs(ua - ub).max()))
             pa.step(ua), pb.step(ub)
@@ -79,7 +85,7 @@ def test_fast_path_agrees_with_nn_module(variant, fake_plant):
     a, b = fast.state_arrays(), slow.state_arrays()
     for key in ("params", "adam_m", "adam_v"):
         np.testing.assert_allclose(a[key], b[key], atol=1e-6, rtol=0)
-    assert int(a["adam_step"][0]) == int(b["adam_step"][0]) == 480
+    assert int(a["adam_step"][0]) == int(b["adam_step"][0]) == trials * steps
     assert fast.prediction_error() == pytest.approx(slow.prediction_error(), abs=1e-6)
 
 

@@ -76,6 +76,8 @@ def test_cholesky_ucb_equals_botorch_ucb():
         ours = CholeskyUCB(model, 9.0)(c)
         theirs = UpperConfidenceBound(model, beta=9.0)(c.unsqueeze(1))
     torch.testing.assert_close(ours, theirs, atol=1e-8, rtol=1e-8)
+    swept = CholeskyUCB(model, 9.0).batch(c, chunk=64)  # the in-place Matern sweep
+    torch.testing.assert_close(swept, theirs, atol=1e-7, rtol=1e-7)
 
 
 @pytest.mark.parametrize("standardize", [False, True])

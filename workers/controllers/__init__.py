@@ -10,7 +10,7 @@ from workers.controllers.base import Controller, OpenLoop
 from workers.controllers.imc import IMCConfig, IMCController
 
 CONTROLLERS = ("open_loop", "imc_vanilla", "imc_reservoir")
-IMC_OPTION_KEYS = ("init", "lr", "beta1", "beta2", "eps", "weight_decay", "impl")
+IMC_OPTION_KEYS = ("init", "lr", "beta1", "beta2", "eps", "weight_decay", "feedback", "impl")
 
 
 def make_controller(
@@ -22,7 +22,7 @@ def make_controller(
         name: ``"open_loop"``, ``"imc_vanilla"`` or ``"imc_reservoir"``.
         k: number of hinges.
         options: IMC options (``init``, ``lr``, ``beta1``, ``beta2``, ``eps``,
-            ``weight_decay``, ``impl`` = ``"fast"`` | ``"torch"``); CPG options are
+            ``weight_decay``, ``feedback``, ``impl`` = ``"fast"`` | ``"torch"``); CPG options are
             ignored here.
         rng: generator for the IMC initialisation.
 

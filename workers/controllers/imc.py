@@ -36,6 +36,8 @@ class IMCConfig:
         beta2: Adam second-moment decay.
         eps: Adam denominator constant.
         weight_decay: L2 weight decay added to the gradient.
+        feedback: feed ``e_fb = y_pred - y`` into the inverse model (the IMC loop, on by
+            default); off is an ablation (the inverse model then sees ``r(t+1)`` only).
     """
 
     variant: str = "reservoir"
@@ -45,6 +47,7 @@ class IMCConfig:
     beta2: float = 0.99
     eps: float = 1e-6
     weight_decay: float = 1e-3
+    feedback: bool = True
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
@@ -62,6 +65,8 @@ class IMCConfig:
             raise ValueError(f"eps must be positive, got {self.eps}")
         if not self.weight_decay >= 0:
             raise ValueError(f"weight_decay must be >= 0, got {self.weight_decay}")
+        if not isinstance(self.feedback, bool):
+            raise ValueError(f"feedback must be a bool, got {self.feedback!r}")
 
 
 class _Net:
@@ -165,7 +170,7 @@ class IMCController:
         k2 = 2 * self.k
         xi = self.inv.x
         xi[:k2] = y
-        if self._y_pred is None:
+        if self._y_pred is None or not self.config.feedback:
             xi[k2:] = r_next
         else:
             np.add(r_next, self._y_pred, out=xi[k2:])

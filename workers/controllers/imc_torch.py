@@ -100,7 +100,10 @@ class TorchIMCController:
         self._y_now = np.asarray(y, dtype=np.float64).copy()
         yt = torch.from_numpy(self._y_now)
         rt = torch.from_numpy(np.asarray(r_next, dtype=np.float64))
-        e_fb = torch.zeros_like(yt) if self._y_pred is None else self._y_pred - yt
+        if self._y_pred is None or not self.config.feedback:
+            e_fb = torch.zeros_like(yt)
+        else:
+            e_fb = self._y_pred - yt
         self._u = self.inverse(torch.cat([yt, rt + e_fb]))
         self._y_pred_next = self.forward_model(torch.cat([yt, self._u.detach()]))
         return self._u.detach().numpy().copy()
