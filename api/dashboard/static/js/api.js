@@ -1,0 +1,122 @@
+// Talking to the REST API: the bearer token, JSON requests, and which routes exist.
+
+export const API = "/api/v1";
+const TOKEN_KEY = "nursery.token";
+
+export class ApiError extends Error {
+  constructor(status, detail, url) {
+    super(`${status} ${typeof detail === "string" ? detail : "request failed"} (${url})`);
+    this.status = status;
+    this.detail = detail;
+    this.url = url;
+  }
+}
+
+export function getToken() {
+  try {
+    return window.localStorage.getItem(TOKEN_KEY) || "";
+  } catch {
+    return "";
+  }
+}
+
+export function setToken(token) {
+  try {
+    if (token) window.localStorage.setItem(TOKEN_KEY, token);
+    else window.localStorage.removeItem(TOKEN_KEY);
+  } catch {
+    // Storage may be off (private mode); the token then lasts for this page only.
+  }
+  memoryToken = token || "";
+  routesPromise = null;
+  window.dispatchEvent(new CustomEvent("nursery:token"));
+}
+
+let memoryToken = "";
+
+function authHeaders() {
+  const token = getToken() || memoryToken;
+  return token ? { Authorization: `Bearer ${token}` } : {};
+}
+
+function markLive(ok) {
+  window.dispatchEvent(new CustomEvent("nursery:live", { detail: { ok, at: new Date() } }));
+}
+
+/** fetch with the token; resolves to the Response, rejects with ApiError if not ok. */
+export async function send(url, { method = "GET", body } = {}) {
+  const opts = { method, headers: authHeaders() };
+  if (body !== undefined) {
+    opts.headers["Content-Type"] = "application/json";
+    opts.body = JSON.stringify(body);
+  }
+  let resp;
+  try {
+    resp = await fetch(url, opts);
+  } catch (err) {
+    markLive(false);
+    throw new ApiError(0, "the service did not answer", url);
+  }
+  markLive(true);
+  if (resp.status === 401) window.dispatchEvent(new CustomEvent("nursery:unauthorized"));
+  if (!resp.ok) {
+    let detail = resp.statusText;
+    try {
+      detail = (await resp.json()).detail ?? detail;
+    } catch {
+      // not JSON
+    }
+    throw new ApiError(resp.status, detail, url);
+  }
+  return resp;
+}
+
+/** GET (or another method) of an /api/v1 path, as parsed JSON. */
+export async function api(path, opts) {
+  const resp = await send(API + path, opts);
+  return resp.json();
+}
+
+/** An /api/v1 path as a Blob (pictures, CSV). */
+export async function blob(path) {
+  const resp = await send(API + path);
+  return resp.blob();
+}
+
+// Which routes the server has, from its OpenAPI document, so that the page never
+// asks for an endpoint that is not there (a 404 shows up as a console error).
+let routesPromise = null;
+
+function shape(template) {
+  return template.replace(/\{[^}]*\}/g, "{}");
+}
+
+function loadRoutes() {
+  return fetch("/openapi.json", { headers: authHeaders() })
+    .then((resp) => {
+      if (resp.status === 401) {
+        routesPromise = null; // try again once a token is set
+        return null;
+      }
+      return resp.ok ? resp.json() : null;
+    })
+    .then((doc) => (doc && doc.paths ? new Set(Object.keys(doc.paths).map(shape)) : null))
+    .catch(() => null);
+}
+
+/** Whether the server offers a route, e.g. hasRoute("/grids/{}/curves").
+ * Unknown (no OpenAPI document) counts as offered. */
+export async function hasRoute(path) {
+  if (!routesPromise) routesPromise = loadRoutes();
+  const routes = await routesPromise;
+  return routes === null ? true : routes.has(shape(API + path));
+}
+
+/** Unwraps {data: x} envelopes where an endpoint uses one. */
+export function unwrap(payload) {
+  if (payload && typeof payload === "object" && !Array.isArray(payload) && "data" in payload) {
+    const keys = Object.keys(payload).filter((k) => k !== "count");
+    if (keys.length === 1) return payload.data;
+  }
+  return payload;
+}

@@ -1,0 +1,90 @@
+// Learning curves of a grid: one panel per body, a mean line and a 95% band per
+// (controller, learner), from GET /grids/{id}/curves (service.analysis.CurvesResult).
+
+import { h, note } from "../dom.js";
+import { conditionLabel, controllerColour, learnerDash, severalLearners, translucent } from "../labels.js";
+import { draw, plotBox } from "../plot.js";
+
+function bodiesOf(curves) {
+  const out = [];
+  for (const c of curves) if (!out.includes(c.body)) out.push(c.body);
+  return out;
+}
+
+/** The three traces of one curve: band top, band bottom (filled up to the top), mean. */
+export function curveTraces(curve, withLearner) {
+  const colour = controllerColour(curve.controller);
+  const name = conditionLabel(curve.controller, curve.learner, withLearner);
+  const group = `${curve.controller}/${curve.learner}`;
+  const runs = curve.runs || [];
+  const band = {
+    x: curve.trials,
+    type: "scatter",
+    mode: "lines",
+    line: { width: 0, color: colour },
+    hoverinfo: "skip",
+    showlegend: false,
+    legendgroup: group,
+  };
+  return [
+    { ...band, y: curve.upper, name: `${name} upper`, meta: { role: "upper", group } },
+    {
+      ...band,
+      y: curve.lower,
+      name: `${name} lower`,
+      fill: "tonexty",
+      fillcolor: translucent(colour, 0.18),
+      meta: { role: "lower", group },
+    },
+    {
+      x: curve.trials,
+      y: curve.mean,
+      type: "scatter",
+      mode: curve.trials.length > 1 ? "lines" : "markers",
+      name,
+      legendgroup: group,
+      line: { color: colour, width: 2, dash: learnerDash(curve.learner) },
+      customdata: runs,
+      hovertemplate: `${name}<br>trial %{x}<br>mean %{y:.4g}<br>runs %{customdata}<extra></extra>`,
+      meta: { role: "mean", group, controller: curve.controller, learner: curve.learner },
+    },
+  ];
+}
+
+/** Fills `container` with one plot per body; reuses existing plot boxes (no flicker). */
+export function renderCurves(container, result) {
+  const curves = (result && result.curves) || [];
+  if (!curves.length) {
+    container.replaceChildren(note("no data yet: no trial has finished"));
+    return;
+  }
+  const withLearner = severalLearners(curves);
+  const kind = result.kind === "raw" ? "fitness of each trial" : "best fitness so far";
+  const conf = Math.round((result.confidence || 0.95) * 100);
+  const bodies = bodiesOf(curves);
+  const wanted = new Set(bodies);
+  for (const box of [...container.querySelectorAll(".plot")]) {
+    if (!wanted.has(box.dataset.body)) box.remove();
+  }
+  for (const n of [...container.querySelectorAll(".note")]) n.remove();
+  for (const body of bodies) {
+    let box = container.querySelector(`.plot[data-body="${CSS.escape(body)}"]`);
+    if (!box) {
+      box = plotBox(`curves-${body}`, { dataset: { body } });
+      container.append(box);
+    }
+    const traces = curves.filter((c) => c.body === body).flatMap((c) => curveTraces(c, withLearner));
+    draw(box, traces, {
+      title: { text: `${body}: ${kind}, mean and ${conf}% band` },
+      xaxis: { title: { text: "trial" } },
+      yaxis: { title: { text: "fitness (m²)" } },
+      height: 360,
+    });
+  }
+  const thin = curves.some((c) => !c.band_complete);
+  const existing = container.querySelector(".curves-foot");
+  if (existing) existing.remove();
+  if (thin) {
+    container.append(h("p", { class: "note curves-foot" }, "Where fewer than two runs reached a trial there is no band (not enough data)."));
+  }
+}

@@ -1,0 +1,46 @@
+// The noise retest as box plots: fitness, D_dir and D_dev of each experiment's best
+// trial replayed without and with noise, per (body, controller, learner)
+// (GET /grids/{id}/retest, service.analysis.RetestAnalysis).
+
+import { h, note } from "../dom.js";
+import { conditionLabel, severalLearners } from "../labels.js";
+import { draw, plotBox } from "../plot.js";
+
+const METRICS = [
+  ["fitness", "fitness (m²)"],
+  ["d_dir", "D_dir (m)"],
+  ["d_dev", "D_dev (m)"],
+];
+
+export function renderRetest(container, result) {
+  const exps = (result && result.experiments) || [];
+  if (!exps.length) {
+    container.replaceChildren(note("no retest yet: no best trial has been replayed with noise"));
+    return false;
+  }
+  const withLearner = severalLearners(exps);
+  const label = (e) => `${e.body} · ${conditionLabel(e.controller, e.learner, withLearner)}`;
+  const row = h("div", { class: "plot-row" });
+  container.replaceChildren(row);
+  for (const [metric, title] of METRICS) {
+    const box = plotBox(`retest-${metric}`);
+    row.append(box);
+    const trace = (which, name, colour) => ({
+      type: "box",
+      name,
+      x: exps.map(label),
+      y: exps.map((e) => (e[which] ? e[which][metric] : null)),
+      marker: { color: colour },
+      boxpoints: "all",
+      jitter: 0.3,
+      pointpos: 0,
+      meta: { metric, which },
+    });
+    draw(
+      box,
+      [trace("original", "without noise", "#1f77b4"), trace("noisy", "with noise", "#ff7f0e")],
+      { title: { text: title }, boxmode: "group", height: 340, yaxis: { title: { text: title } } },
+    );
+  }
+  return true;
+}

@@ -1,0 +1,129 @@
+// Small DOM helpers and number formats shared by the views.
+
+/** h("a", {href: "#/"}, "text", child, ...): an element; null/false children are skipped. */
+export function h(tag, attrs = {}, ...children) {
+  const el = document.createElement(tag);
+  for (const [key, value] of Object.entries(attrs || {})) {
+    if (value === null || value === undefined || value === false) continue;
+    if (key === "class") el.className = value;
+    else if (key === "dataset") Object.assign(el.dataset, value);
+    else if (key === "style" && typeof value === "object") Object.assign(el.style, value);
+    else if (key.startsWith("on") && typeof value === "function") {
+      el.addEventListener(key.slice(2), value);
+    } else el.setAttribute(key, value === true ? "" : String(value));
+  }
+  append(el, children);
+  return el;
+}
+
+function append(el, children) {
+  for (const child of children.flat(Infinity)) {
+    if (child === null || child === undefined || child === false) continue;
+    el.append(child instanceof Node ? child : String(child));
+  }
+}
+
+/** Replaces the children of el. */
+export function fill(el, ...children) {
+  el.replaceChildren();
+  append(el, children);
+  return el;
+}
+
+/** A short note ("no data yet", an error). */
+export function note(text, kind = "info") {
+  return h("p", { class: `note note-${kind}` }, text);
+}
+
+/** A section with a heading and a body element that views fill later. */
+export function section(title, id) {
+  const body = h("div", { class: "section-body" }, note("loading…"));
+  const el = h("section", { class: "card", id }, h("h2", {}, title), body);
+  return { el, body };
+}
+
+/** A table from a header and rows of cells (strings, numbers, nodes). */
+export function table(header, rows, attrs = {}) {
+  return h(
+    "table",
+    { class: "grid-table", ...attrs },
+    h("thead", {}, h("tr", {}, header.map((c) => h("th", { scope: "col" }, c)))),
+    h("tbody", {}, rows.map((row) => tableRow(row))),
+  );
+}
+
+export function tableRow(cells, attrs = {}) {
+  return h("tr", attrs, cells.map((c) => (c instanceof Node && c.tagName === "TD" ? c : h("td", {}, c))));
+}
+
+/** A number for a table: fixed significant digits; "–" for null. */
+export function num(x, digits = 4) {
+  if (x === null || x === undefined || Number.isNaN(x)) return "–";
+  if (typeof x !== "number") return String(x);
+  if (Number.isInteger(x)) return String(x);
+  const a = Math.abs(x);
+  if (a !== 0 && (a < 1e-3 || a >= 1e6)) return x.toExponential(digits - 1);
+  return x.toPrecision(digits).replace(/(\.\d*?)0+$/, "$1").replace(/\.$/, "");
+}
+
+/** A p value: "<0.001" below a thousandth. */
+export function pValue(p) {
+  if (p === null || p === undefined) return "–";
+  return p < 0.001 ? "<0.001" : p.toFixed(3);
+}
+
+export function when(iso) {
+  if (!iso) return "–";
+  // The API writes UTC without a zone suffix.
+  const d = new Date(/[zZ]|[+-]\d\d:?\d\d$/.test(iso) ? iso : `${iso}Z`);
+  return Number.isNaN(d.getTime()) ? iso : d.toLocaleString();
+}
+
+/** A progress bar: done of total, with the numbers written beside it. */
+export function progress(done, total, label = "trials") {
+  const share = total > 0 ? Math.min(1, done / total) : 0;
+  return h(
+    "div",
+    {
+      class: "progress",
+      role: "progressbar",
+      "aria-valuemin": 0,
+      "aria-valuemax": total,
+      "aria-valuenow": done,
+      dataset: { done, total },
+    },
+    h("div", { class: "progress-track" }, h("div", { class: "progress-fill", style: { width: `${(share * 100).toFixed(1)}%` } })),
+    h("span", { class: "progress-text" }, `${done} / ${total} ${label}`),
+  );
+}
+
+export const STATES = ["queued", "running", "completed", "failed", "cancelled"];
+
+/** A stacked bar of experiment states plus chips with the counts. */
+export function stateBar(states, total) {
+  const counts = STATES.map((s) => [s, (states && states[s]) || 0]);
+  return h(
+    "div",
+    { class: "states" },
+    h(
+      "div",
+      { class: "state-track", title: counts.map(([s, n]) => `${s}: ${n}`).join(", ") },
+      counts
+        .filter(([, n]) => n > 0 && total > 0)
+        .map(([s, n]) => h("div", { class: `state-seg state-${s}`, style: { width: `${((n / total) * 100).toFixed(2)}%` } })),
+    ),
+    h(
+      "div",
+      { class: "chips" },
+      counts.filter(([, n]) => n > 0).map(([s, n]) => stateChip(s, n)),
+    ),
+  );
+}
+
+export function stateChip(state, count) {
+  return h("span", { class: `chip state-${state}`, dataset: { state } }, count === undefined ? state : `${state} ${count}`);
+}
+
+export function link(href, text) {
+  return h("a", { href }, text);
+}

@@ -1,0 +1,181 @@
+// #/experiments/{id} : state, learning curve, best trial's parameters, gait, trials.
+// Polled every 2 s while the experiment is queued or running (new trials appended).
+
+import { api, blob } from "../api.js";
+import { fill, h, link, note, num, progress, section, stateChip, table, when } from "../dom.js";
+import { controllerLabel } from "../labels.js";
+import { picture } from "../media.js";
+import { purge, plotBox } from "../plot.js";
+import { poll } from "../poll.js";
+import { bestSoFar, renderExperimentCurve } from "../charts/fitness.js";
+import { failure } from "./common.js";
+
+const TRIAL_COLUMNS = [
+  ["number", "trial"],
+  ["fitness", "fitness"],
+  ["best", "best so far"],
+  ["d_dir", "D_dir"],
+  ["d_dev", "D_dev"],
+  ["path_length", "path"],
+  ["tracking_error", "tracking error"],
+  ["prediction_error", "prediction error"],
+  ["saturation", "saturation"],
+  ["wall_physics", "physics s"],
+  ["wall_controller", "controller s"],
+  ["wall_learner", "learner s"],
+];
+
+const ACTIVE = new Set(["queued", "running"]);
+
+function facts(e) {
+  const pairs = [
+    ["state", [stateChip(e.state), e.reason ? h("span", { class: "reason" }, ` ${e.reason}`) : null]],
+    ["grid", e.grid_id === null ? "–" : link(`#/grids/${e.grid_id}`, `#${e.grid_id}`)],
+    ["body", link(`#/bodies/${encodeURIComponent(e.body)}`, e.body)],
+    ["controller", controllerLabel(e.controller)],
+    ["learner", e.learner],
+    ["run", e.run],
+    ["seed", e.seed],
+    ["trial length", `${e.trial_seconds} s`],
+    ["best fitness", e.best_fitness === null ? "–" : `${num(e.best_fitness)} (trial ${e.best_trial})`],
+    ["launches / failures", `${e.launches} / ${e.failures}`],
+    ["worker node", e.worker_node ? h("code", {}, e.worker_node.slice(0, 12)) : "–"],
+    ["created", when(e.created_at)],
+    ["started", when(e.started_at)],
+    ["finished", when(e.finished_at)],
+  ];
+  return h(
+    "div",
+    {},
+    h("dl", { class: "facts" }, pairs.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, v)])),
+    progress(e.trials_done, e.trials_total),
+    h("details", {}, h("summary", {}, "provenance and options"), h("pre", {}, JSON.stringify({ provenance: e.provenance, learner_options: e.learner_options, controller_options: e.controller_options }, null, 2))),
+  );
+}
+
+function paramsOf(row) {
+  return Object.keys(row)
+    .filter((k) => /^params_\d+$/.test(k))
+    .sort((a, b) => Number(a.slice(7)) - Number(b.slice(7)))
+    .map((k) => row[k]);
+}
+
+function bestParams(e, rows) {
+  const best = rows.find((r) => r.number === e.best_trial);
+  if (!best) return note("no trial yet");
+  const params = paramsOf(best);
+  return h(
+    "div",
+    {},
+    h("p", {}, `Trial ${best.number}, fitness ${num(best.fitness)}: ${params.length} CPG parameters s in [0, 1], weight w = 2s − 1.`),
+    table(
+      ["parameter", "s", "w"],
+      params.map((s, i) => [`params_${i}`, num(s), num(2 * s - 1)]),
+      { class: "grid-table params" },
+    ),
+  );
+}
+
+function trialsTable(rows, bestTrial) {
+  const best = bestSoFar(rows.map((r) => r.fitness));
+  const tbody = h(
+    "tbody",
+    {},
+    rows.map((r, i) =>
+      h(
+        "tr",
+        { class: r.number === bestTrial ? "best" : null, dataset: { trial: r.number } },
+        TRIAL_COLUMNS.map(([k]) => h("td", {}, num(k === "best" ? best[i] : r[k]))),
+      ),
+    ),
+  );
+  return h(
+    "table",
+    { class: "grid-table trials" },
+    h("thead", {}, h("tr", {}, TRIAL_COLUMNS.map(([, t]) => h("th", { scope: "col" }, t)))),
+    tbody,
+  );
+}
+
+async function downloadCsv(id, button) {
+  button.disabled = true;
+  try {
+    const data = await blob(`/experiments/${id}/trials?format=csv`);
+    const url = URL.createObjectURL(data);
+    const a = h("a", { href: url, download: `experiment-${id}.csv` });
+    document.body.append(a);
+    a.click();
+    a.remove();
+    setTimeout(() => URL.revokeObjectURL(url), 1000);
+  } catch (err) {
+    button.after(failure(err, "CSV"));
+  } finally {
+    button.disabled = false;
+  }
+}
+
+export function experimentView(root, id) {
+  document.title = `nursery: experiment ${id}`;
+  const title = h("span", {}, `Experiment #${id}`);
+  const head = section("", "experiment-summary");
+  fill(head.el.querySelector("h2"), title);
+  const curve = section("Learning curve", "experiment-curve");
+  const gait = section("Gait of the best trial", "experiment-gait");
+  const params = section("Best trial's parameters", "experiment-params");
+  const trials = section("Trials", "experiment-trials");
+  root.append(head.el, curve.el, h("div", { class: "two" }, gait.el, params.el), trials.el);
+  const plot = plotBox("experiment-curve");
+  const csv = h("button", { type: "button", class: "secondary", onclick: () => downloadCsv(id, csv) }, "Download CSV");
+
+  let rows = [];
+  let gaitFor = null;
+  let stop = null;
+  const stopNow = () => {
+    if (stop) stop();
+    stop = null;
+  };
+  stop = poll(async () => {
+    let e;
+    try {
+      e = await api(`/experiments/${id}`);
+    } catch (err) {
+      fill(head.body, failure(err, `experiment ${id}`));
+      return;
+    }
+    title.textContent = `Experiment #${e.id}: ${e.body}, ${controllerLabel(e.controller)}, ${e.learner}, run ${e.run}`;
+    fill(head.body, facts(e));
+    if (rows.length < e.trials_done || rows.length === 0) {
+      try {
+        const page = await api(`/experiments/${id}/trials?offset=${rows.length}`);
+        rows = rows.concat(page.data);
+      } catch (err) {
+        fill(trials.body, failure(err, "trials"));
+        return;
+      }
+    }
+    if (!rows.length) {
+      fill(curve.body, note("no data yet: no trial has finished"));
+      fill(trials.body, note("no trials yet"));
+      fill(params.body, note("no trial yet"));
+    } else {
+      if (!curve.body.contains(plot)) fill(curve.body, plot);
+      renderExperimentCurve(plot, rows);
+      fill(trials.body, h("p", {}, `${rows.length} trial(s). `, csv), trialsTable(rows, e.best_trial));
+      fill(params.body, bestParams(e, rows));
+    }
+    // The gait is rendered on demand from the best trial: ask once it is final.
+    const key = `${e.best_trial}`;
+    if (e.best_trial === null) fill(gait.body, note("no trial yet"));
+    else if (ACTIVE.has(e.state)) fill(gait.body, note("shown when the experiment has finished"));
+    else if (gaitFor !== key) {
+      gaitFor = key;
+      fill(gait.body, picture("/experiments/{}/gait.gif", `/experiments/${id}/gait.gif`, `gait of experiment ${id}, trial ${e.best_trial}`, "rendering the gait…"));
+    }
+    if (!ACTIVE.has(e.state)) stopNow();
+  }, 2000);
+
+  return () => {
+    stopNow();
+    purge(plot);
+  };
+}

@@ -1,0 +1,185 @@
+// #/grids/{id} : a grid's progress, learning curves, statistics, noise retest and
+// experiments. The grid is polled every 2 s; the rest reloads when its progress moves.
+
+import { ApiError, api, hasRoute, unwrap } from "../api.js";
+import { fill, h, link, note, num, progress, section, stateBar, stateChip, table, when } from "../dom.js";
+import { controllerLabel } from "../labels.js";
+import { purge } from "../plot.js";
+import { poll } from "../poll.js";
+import { renderCurves } from "../charts/curves.js";
+import { renderRetest } from "../charts/retest.js";
+import { statsBlock } from "../tables/stats.js";
+import { failure } from "./common.js";
+
+const ANALYSIS_EVERY_MS = 10000; // while running; once more when the grid finishes
+
+function summary(g) {
+  const finished = g.states.queued === 0 && g.states.running === 0;
+  const dl = (pairs) => h("dl", { class: "facts" }, pairs.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, v)]));
+  return h(
+    "div",
+    { dataset: { finished: finished ? "yes" : "no" } },
+    dl([
+      ["bodies", g.bodies.map((b) => [link(`#/bodies/${encodeURIComponent(b)}`, b), " "])],
+      ["controllers", g.controllers.map(controllerLabel).join(", ")],
+      ["learners", g.learners.join(", ")],
+      ["runs", g.runs],
+      ["trials per experiment", g.trials],
+      ["trial length", `${g.trial_seconds} s`],
+      ["seed", g.seed],
+      ["created", when(g.created_at)],
+    ]),
+    progress(g.trials_done, g.trials_total),
+    stateBar(g.states, g.experiments),
+  );
+}
+
+function experimentsTable(rows) {
+  if (!rows.length) return note("no experiments");
+  return table(
+    ["id", "body", "controller", "learner", "run", "seed", "state", "trials", "best fitness", "reason"],
+    rows.map((e) => [
+      link(`#/experiments/${e.id}`, `#${e.id}`),
+      link(`#/bodies/${encodeURIComponent(e.body)}`, e.body),
+      controllerLabel(e.controller),
+      e.learner,
+      e.run,
+      e.seed,
+      stateChip(e.state),
+      progress(e.trials_done, e.trials_total, ""),
+      num(e.best_fitness),
+      e.reason || "",
+    ]),
+    { class: "grid-table experiments" },
+  );
+}
+
+/** GET an analysis endpoint: null when the server lacks it, "empty" on 404. */
+async function analysis(route, path) {
+  if (!(await hasRoute(route))) return null;
+  try {
+    return unwrap(await api(path));
+  } catch (err) {
+    if (err instanceof ApiError && (err.status === 404 || err.status === 409)) return "empty";
+    throw err;
+  }
+}
+
+export function gridView(root, id) {
+  document.title = `nursery: grid ${id}`;
+  const title = h("span", {}, `Grid #${id}`);
+  const head = section("", "grid-summary");
+  fill(head.el.querySelector("h2"), title);
+  const curves = section("Learning curves", "grid-curves");
+  const stats = section("End values (best fitness after the last trial)", "grid-stats");
+  const retest = section("Noise retest", "grid-retest");
+  const exps = section("Experiments", "grid-experiments");
+  root.append(head.el, curves.el, stats.el, retest.el, exps.el);
+
+  let kind = "best";
+  const plots = h("div", { class: "plots" });
+  const curvesStatus = h("div");
+  const kindButton = (k, text) =>
+    h("button", { type: "button", class: k === kind ? "toggle on" : "toggle", dataset: { kind: k }, onclick: () => setKind(k) }, text);
+  const toolbar = h("div", { class: "toolbar" }, kindButton("best", "best so far"), kindButton("raw", "fitness of each trial"));
+  fill(curves.body, toolbar, curvesStatus, plots);
+  curvesStatus.append(note("loading…"));
+
+  function setKind(k) {
+    kind = k;
+    for (const b of toolbar.querySelectorAll("button")) b.classList.toggle("on", b.dataset.kind === k);
+    loadCurves();
+  }
+
+  async function loadCurves() {
+    try {
+      const r = await analysis("/grids/{}/curves", `/grids/${id}/curves?kind=${kind}`);
+      if (r === null) {
+        plots.replaceChildren();
+        fill(curvesStatus, note("no data yet: this server has no curves endpoint"));
+      } else if (r === "empty" || !r.curves || !r.curves.length) {
+        plots.replaceChildren();
+        fill(curvesStatus, note("no data yet: no trial has finished"));
+      } else {
+        fill(curvesStatus, r.partial ? note("partial: some experiments are still running", "warn") : null);
+        renderCurves(plots, r);
+      }
+    } catch (err) {
+      fill(curvesStatus, failure(err, "curves"));
+    }
+  }
+
+  async function loadStats() {
+    try {
+      const r = await analysis("/grids/{}/stats", `/grids/${id}/stats`);
+      if (r === null) fill(stats.body, note("no data yet: this server has no statistics endpoint"));
+      else if (r === "empty" || !r.groups || !r.groups.length) fill(stats.body, note("no data yet: no experiment has a trial"));
+      else fill(stats.body, statsBlock(r, "end value"));
+    } catch (err) {
+      fill(stats.body, failure(err, "statistics"));
+    }
+  }
+
+  async function loadRetest() {
+    try {
+      const r = await analysis("/grids/{}/retest", `/grids/${id}/retest`);
+      if (r === null) {
+        fill(retest.body, note("no retest yet: this server has no retest endpoint"));
+        return;
+      }
+      if (r === "empty") {
+        fill(retest.body, note("no retest yet"));
+        return;
+      }
+      const boxes = h("div");
+      fill(retest.body, boxes);
+      if (renderRetest(boxes, r)) {
+        retest.body.append(h("h3", {}, "Δ fitness under noise (noisy − original)"), statsBlock(r, "Δ fitness"));
+      }
+    } catch (err) {
+      fill(retest.body, failure(err, "retest"));
+    }
+  }
+
+  async function loadExperiments() {
+    try {
+      const page = await api(`/experiments?grid_id=${id}&limit=10000`);
+      fill(exps.body, experimentsTable(page.data));
+    } catch (err) {
+      fill(exps.body, failure(err, "experiments"));
+    }
+  }
+
+  let lastKey = null;
+  let lastAnalysis = 0;
+  let analysedKey = null;
+  const stop = poll(async () => {
+    let g;
+    try {
+      g = await api(`/grids/${id}`);
+    } catch (err) {
+      fill(head.body, failure(err, `grid ${id}`));
+      return;
+    }
+    title.textContent = `Grid #${g.id}: ${g.name}`;
+    document.title = `nursery: ${g.name}`;
+    fill(head.body, summary(g));
+    const key = JSON.stringify([g.trials_done, g.trials_total, g.states]);
+    const finished = g.states.queued === 0 && g.states.running === 0;
+    if (key !== lastKey) {
+      lastKey = key;
+      await loadExperiments();
+    }
+    const due = finished || Date.now() - lastAnalysis >= ANALYSIS_EVERY_MS;
+    if (key !== analysedKey && due) {
+      analysedKey = key;
+      lastAnalysis = Date.now();
+      await Promise.all([loadCurves(), loadStats(), loadRetest()]);
+    }
+  }, 2000);
+
+  return () => {
+    stop();
+    for (const el of root.querySelectorAll(".js-plotly-plot")) purge(el);
+  };
+}
