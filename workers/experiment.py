@@ -12,14 +12,18 @@ carries the IMC parameters and Adam moments exactly.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from importlib import metadata
 from typing import Any
 
 import numpy as np
+import torch
 
 from robots.body import Body, load_body, parse_body_yaml
+from robots.mjcf import mjcf_hash
 from robots.modules import HINGE_MAX_SPEED, HINGE_RANGE
 from robots.sim import Simulation
 from workers import checkpoint as ckpt
@@ -185,6 +189,49 @@ class ExperimentContext:
         )
 
 
+@contextlib.contextmanager
+def _torch_threads(n: int) -> Iterator[None]:
+    """Run torch with ``n`` threads inside the block (reductions then do not depend on
+    the host's core count, which keeps resumed runs bit-identical across machines)."""
+    before = torch.get_num_threads()
+    if before != n:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        if before != n:
+            torch.set_num_threads(before)
+
+
+def describe(spec: ExperimentSpec) -> dict[str, Any]:
+    """Provenance of an experiment: body facts, MJCF hash and package versions.
+
+    Args:
+        spec: the experiment (validated here).
+
+    Returns:
+        JSON-able ``{body, hinges, neighbour_pairs, cpg_parameters, mjcf_sha256,
+        control_steps, versions: {mujoco, torch, botorch, gpytorch, numpy, scipy}}``.
+    """
+    spec.validate()
+    body = load_spec_body(spec)
+    versions = {}
+    for pkg in ("mujoco", "torch", "botorch", "gpytorch", "numpy", "scipy"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = None
+    return {
+        "body": body.name,
+        "hinges": body.hinge_count,
+        "neighbour_pairs": [list(p) for p in body.neighbour_pairs],
+        "cpg_parameters": body.weight_count,
+        "mjcf_sha256": mjcf_hash(body),
+        "control_steps": spec.control_steps,
+        "versions": versions,
+    }
+
+
 def _state(sim: Simulation) -> np.ndarray:
     """``(2k,)`` normalised ``[phi / (0.25 pi), phidot / 5.24]``."""
     return np.concatenate(
@@ -250,7 +297,8 @@ def _generate(ctx: ExperimentContext, xs: list, ys: list) -> Iterator[TrialRecor
     for number in range(len(xs) + 1, spec.trials + 1):
         t0 = time.perf_counter()
         x = np.array(xs).reshape(len(xs), ctx.d)
-        params = ctx.learner.propose(number, x, np.array(ys, dtype=np.float64))
+        with _torch_threads(1):
+            params = ctx.learner.propose(number, x, np.array(ys, dtype=np.float64))
         wall_learner = time.perf_counter() - t0
         res = ctx.run_trial(params, spec.noise_sigma,
                             seeding.int_seed(spec.seed, "noise", number))

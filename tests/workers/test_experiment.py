@@ -160,3 +160,13 @@ def test_options_reach_the_cpg_and_the_imc():
     rec = next(run_experiment(spec))
     base = next(run_experiment(_spec("imc_vanilla", trials=1)))
     assert rec.params == base.params and rec.fitness != base.fitness
+
+
+def test_describe_gives_provenance():
+    from workers.experiment import describe
+
+    d = describe(_spec("imc_reservoir"))
+    facts = (d["body"], d["hinges"], d["cpg_parameters"], d["control_steps"])
+    assert facts == ("spider", 8, 18, 16)
+    assert len(d["neighbour_pairs"]) == 10 and len(d["mjcf_sha256"]) == 64
+    assert d["versions"]["torch"].startswith("2.13")
