@@ -253,7 +253,7 @@ def _history_arrays(history: Sequence[HistoryItem], d: int) -> tuple[list, list]
         if arr.shape != (d,):
             raise ValueError(f"history[{i}] has {arr.size} parameters, the body needs {d}")
         xs.append(arr)
-        ys.append(float(f))
+        ys.append(float("nan") if f is None else float(f))  # a lost fitness: the worst
     return xs, ys
 
 
@@ -270,7 +270,8 @@ def run_experiment(
     Args:
         spec: the experiment.
         history: trials done so far (records, ``(params, fitness)`` pairs or mappings
-            with ``params`` and ``fitness``), numbers ``1..len(history)``.
+            with ``params`` and ``fitness``), numbers ``1..len(history)``. A fitness of
+            None or NaN counts as the worst fitness seen.
         checkpoint: the checkpoint of the last record of ``history`` (required for IMC
             controllers when ``history`` is not empty).
 

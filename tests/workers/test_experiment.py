@@ -88,6 +88,14 @@ def test_resume_needs_the_right_checkpoint(runs):
         run_experiment(_spec("imc_vanilla"), [([0.5] * 3, 1.0)])
 
 
+def test_history_with_a_missing_fitness(runs):
+    recs = runs["open_loop"]
+    hist = [(r.params, r.fitness) for r in recs[:3]]
+    hist[1] = (hist[1][0], None)
+    rec = next(run_experiment(_spec("open_loop", trials=4), hist))
+    assert rec.number == 4 and np.isfinite(rec.fitness)
+
+
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_replay_without_noise_reproduces_fitness(runs, controller):
     recs = runs[controller]
