@@ -178,3 +178,14 @@ def test_describe_gives_provenance():
     assert facts == ("spider", 8, 18, 16)
     assert len(d["neighbour_pairs"]) == 10 and len(d["mjcf_sha256"]) == 64
     assert d["versions"]["torch"].startswith("2.13")
+
+
+def test_resume_past_the_lhs_phase_with_thesis_defaults():
+    spec = ExperimentSpec(body="gecko", controller="imc_reservoir", seed=9, trials=54,
+                          trial_seconds=2.0)
+    full = list(run_experiment(spec))
+    assert len(full) == 54
+    resumed = list(run_experiment(spec, full[:51], full[50].checkpoint))
+    assert [r.number for r in resumed] == [52, 53, 54]
+    for a, b in zip(full[51:], resumed, strict=True):
+        _same(a, b)
