@@ -4,11 +4,6 @@ The service is the app of ``api.app.create_app`` with its dispatcher on (Ray), a
 file in a temporary folder, served by uvicorn on a free loopback port; the dashboard is
 mounted on it with ``mount_dashboard`` unless the app factory already does. The grid
 is 1 body x 2 controllers x 2 runs x 3 trials of 1 s, run to the end before any test.
-
-Where the app has no analysis endpoints yet, the module adds stand-ins for
-``/grids/{id}/curves`` and ``/grids/{id}/stats`` that call ``service.analysis`` on the
-grid's stored trials, so that the page's plots and tables are checked against the
-analysis' real output shapes (``to_dict``). The retest has no stand-in.
 """
 
 from __future__ import annotations
@@ -54,13 +49,6 @@ def finished(grid: dict[str, Any]) -> bool:
     return s["queued"] == 0 and s["running"] == 0
 
 
-def has_route(app, path: str) -> bool:
-    """Whether the app's OpenAPI document has ``path`` (the schema is rebuilt after)."""
-    found = path in app.openapi().get("paths", {})
-    app.openapi_schema = None  # routes added later must show up in /openapi.json
-    return found
-
-
 def with_dashboard(app):
     """The app with the dashboard, mounted here only if the factory did not."""
     from api.dashboard import dashboard_mounted, mount_dashboard
@@ -70,57 +58,6 @@ def with_dashboard(app):
     return app
 
 
-def add_analysis_standins(app) -> list[str]:
-    """Adds ``curves`` and ``stats`` over ``service.analysis`` where the app lacks them;
-    returns the paths added."""
-    from fastapi import APIRouter
-
-    from service import experiments as svc
-    from service.analysis import end_value_stats, learning_curves
-
-    def rows_of(db, grid_id: int):
-        exps, _ = svc.list_experiments(db, grid_id=grid_id, limit=10_000)
-        rows, totals = [], {}
-        for e in exps:
-            totals[e["id"]] = e["trials_total"]
-            trials, _ = svc.trials(db, e["id"])
-            rows += [
-                {
-                    "experiment_id": e["id"],
-                    "body": e["body"],
-                    "controller": e["controller"],
-                    "learner": e["learner"],
-                    "run": e["run"],
-                    "number": t["number"],
-                    "fitness": t["fitness"],
-                }
-                for t in trials
-            ]
-        return rows, totals
-
-    router = APIRouter(prefix="/api/v1")
-    added = []
-    if not has_route(app, "/api/v1/grids/{grid_id}/curves"):
-
-        @router.get("/grids/{grid_id}/curves")
-        def curves(grid_id: int, kind: str = "best") -> dict[str, Any]:
-            rows, totals = rows_of(app.state.nursery.db, grid_id)
-            return learning_curves(rows, totals, kind=kind).to_dict()
-
-        added.append("/api/v1/grids/{grid_id}/curves")
-    if not has_route(app, "/api/v1/grids/{grid_id}/stats"):
-
-        @router.get("/grids/{grid_id}/stats")
-        def stats(grid_id: int) -> dict[str, Any]:
-            rows, totals = rows_of(app.state.nursery.db, grid_id)
-            return end_value_stats(rows, totals).to_dict()
-
-        added.append("/api/v1/grids/{grid_id}/stats")
-    if added:
-        app.include_router(router)
-    return added
-
-
 @dataclass
 class Service:
     url: str
@@ -128,7 +65,6 @@ class Service:
     grid: dict[str, Any]
     experiments: list[dict[str, Any]]
     db_url: str
-    standins: list[str] = field(default_factory=list)
 
 
 @pytest.fixture(scope="module")
@@ -139,7 +75,6 @@ def service(tmp_path_factory) -> Iterator[Service]:
     tmp = tmp_path_factory.mktemp("dashboard")
     settings = settings_for(tmp)
     app = with_dashboard(create_app(settings))
-    standins = add_analysis_standins(app)
     with ServerThread(app) as srv, httpx.Client(base_url=srv.url, timeout=30) as client:
         r = client.post("/api/v1/grids", json=TINY_GRID)
         assert r.status_code == 201, r.text
@@ -153,7 +88,7 @@ def service(tmp_path_factory) -> Iterator[Service]:
         print(f"tiny grid finished in {time.monotonic() - t0:.1f} s")
         assert grid["states"]["completed"] == 4, grid
         exps = client.get("/api/v1/experiments", params={"grid_id": gid}).json()["data"]
-        yield Service(srv.url, client, grid, exps, settings.db_url, standins)
+        yield Service(srv.url, client, grid, exps, settings.db_url)
 
 
 @pytest.fixture(scope="module")

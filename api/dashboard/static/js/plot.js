@@ -32,6 +32,11 @@ export function draw(el, traces, layout) {
   window.Plotly.react(el, traces, full, CONFIG);
 }
 
+/** Fits a drawn plot to its box again (after the layout around it changed). */
+export function refit(el) {
+  if (plotlyReady() && el && el.classList.contains("js-plotly-plot")) window.Plotly.Plots.resize(el);
+}
+
 /** Frees a plot (on leaving a view). */
 export function purge(el) {
   if (plotlyReady() && el && el.classList.contains("js-plotly-plot")) window.Plotly.purge(el);

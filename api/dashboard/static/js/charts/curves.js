@@ -3,7 +3,7 @@
 
 import { h, note } from "../dom.js";
 import { conditionLabel, controllerColour, learnerDash, severalLearners, translucent } from "../labels.js";
-import { draw, plotBox } from "../plot.js";
+import { draw, plotBox, refit } from "../plot.js";
 
 function bodiesOf(curves) {
   const out = [];
@@ -51,6 +51,12 @@ export function curveTraces(curve, withLearner) {
   ];
 }
 
+/** An x axis of whole trial numbers (no 1.5 ticks on a short grid). */
+export function trialAxis(curves) {
+  const last = Math.max(1, ...curves.map((c) => c.trials[c.trials.length - 1] || 1));
+  return { title: { text: "trial" }, tickformat: "d", ...(last <= 12 ? { dtick: 1 } : {}) };
+}
+
 /** Fills `container` with one plot per body; reuses existing plot boxes (no flicker). */
 export function renderCurves(container, result) {
   const curves = (result && result.curves) || [];
@@ -67,20 +73,29 @@ export function renderCurves(container, result) {
     if (!wanted.has(box.dataset.body)) box.remove();
   }
   for (const n of [...container.querySelectorAll(".note")]) n.remove();
-  for (const body of bodies) {
+  // Lay out every panel first, then draw: plotly sizes a plot to its box as it draws.
+  let added = false;
+  const boxes = bodies.map((body) => {
     let box = container.querySelector(`.plot[data-body="${CSS.escape(body)}"]`);
     if (!box) {
       box = plotBox(`curves-${body}`, { dataset: { body } });
       container.append(box);
+      added = true;
     }
+    return box;
+  });
+  // Panels drawn before others were added keep their old width unless told.
+  if (added) boxes.forEach(refit);
+  bodies.forEach((body, i) => {
+    const box = boxes[i];
     const traces = curves.filter((c) => c.body === body).flatMap((c) => curveTraces(c, withLearner));
     draw(box, traces, {
       title: { text: `${body}: ${kind}, mean and ${conf}% band` },
-      xaxis: { title: { text: "trial" } },
+      xaxis: trialAxis(curves),
       yaxis: { title: { text: "fitness (m²)" } },
       height: 360,
     });
-  }
+  });
   const thin = curves.some((c) => !c.band_complete);
   const existing = container.querySelector(".curves-foot");
   if (existing) existing.remove();

@@ -1,6 +1,7 @@
 // One experiment's learning curve: the fitness of each trial and the best so far.
 
 import { draw } from "../plot.js";
+import { trialAxis } from "./curves.js";
 
 export function bestSoFar(values) {
   let best = -Infinity;
@@ -37,7 +38,7 @@ export function renderExperimentCurve(el, rows) {
     ],
     {
       title: { text: "fitness per trial" },
-      xaxis: { title: { text: "trial" } },
+      xaxis: trialAxis([{ trials: x }]),
       yaxis: { title: { text: "fitness (m²)" } },
       height: 360,
     },

@@ -22,9 +22,10 @@ export function renderRetest(container, result) {
   const label = (e) => `${e.body} · ${conditionLabel(e.controller, e.learner, withLearner)}`;
   const row = h("div", { class: "plot-row" });
   container.replaceChildren(row);
-  for (const [metric, title] of METRICS) {
-    const box = plotBox(`retest-${metric}`);
-    row.append(box);
+  // Lay out every box first, then draw: plotly sizes a plot to its box as it draws.
+  const boxes = METRICS.map(([metric]) => plotBox(`retest-${metric}`));
+  row.append(...boxes);
+  METRICS.forEach(([metric, title], i) => {
     const trace = (which, name, colour) => ({
       type: "box",
       name,
@@ -37,10 +38,10 @@ export function renderRetest(container, result) {
       meta: { metric, which },
     });
     draw(
-      box,
+      boxes[i],
       [trace("original", "without noise", "#1f77b4"), trace("noisy", "with noise", "#ff7f0e")],
       { title: { text: title }, boxmode: "group", height: 340, yaxis: { title: { text: title } } },
     );
-  }
+  });
   return true;
 }

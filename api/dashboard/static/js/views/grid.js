@@ -120,22 +120,53 @@ export function gridView(root, id) {
     }
   }
 
+  // GET /grids/{id}/retest answers {data: rows, count, analysis: RetestAnalysis};
+  // POST runs the retest (replays every completed experiment's best trial; blocks).
+  let retestRunning = false;
+  let gridFinished = false;
+  const retestButton = h("button", { type: "button", class: "run-retest", onclick: () => runRetest() }, "Run the noise retest");
+
+  async function runRetest() {
+    retestRunning = true;
+    retestButton.disabled = true;
+    retestButton.textContent = "replaying the best trials with noise…";
+    try {
+      await api(`/grids/${id}/retest`, { method: "POST", body: {} });
+      await loadRetest();
+    } catch (err) {
+      retest.body.append(failure(err, "retest"));
+    } finally {
+      retestRunning = false;
+      retestButton.disabled = false;
+      retestButton.textContent = "Run the noise retest again";
+    }
+  }
+
+  function retestActions() {
+    if (!retestHasPost) return null;
+    retestButton.disabled = retestRunning || !gridFinished;
+    retestButton.title = gridFinished ? "" : "available once every experiment has finished";
+    return h("div", { class: "toolbar" }, retestButton);
+  }
+
+  let retestHasPost = false;
   async function loadRetest() {
     try {
+      retestHasPost = await hasRoute("/grids/{}/retest");
       const r = await analysis("/grids/{}/retest", `/grids/${id}/retest`);
       if (r === null) {
         fill(retest.body, note("no retest yet: this server has no retest endpoint"));
         return;
       }
-      if (r === "empty") {
-        fill(retest.body, note("no retest yet"));
+      const result = r !== "empty" && r.analysis ? r.analysis : r;
+      if (result === "empty" || !result.experiments || !result.experiments.length) {
+        fill(retest.body, note("no retest yet: no best trial has been replayed with noise"), retestActions());
         return;
       }
       const boxes = h("div");
-      fill(retest.body, boxes);
-      if (renderRetest(boxes, r)) {
-        retest.body.append(h("h3", {}, "Δ fitness under noise (noisy − original)"), statsBlock(r, "Δ fitness"));
-      }
+      fill(retest.body, retestActions(), boxes);
+      renderRetest(boxes, result);
+      retest.body.append(h("h3", {}, "Δ fitness under noise (noisy − original)"), statsBlock(result, "Δ fitness"));
     } catch (err) {
       fill(retest.body, failure(err, "retest"));
     }
@@ -166,6 +197,8 @@ export function gridView(root, id) {
     fill(head.body, summary(g));
     const key = JSON.stringify([g.trials_done, g.trials_total, g.states]);
     const finished = g.states.queued === 0 && g.states.running === 0;
+    gridFinished = finished && g.states.completed > 0;
+    retestButton.disabled = retestRunning || !gridFinished;
     if (key !== lastKey) {
       lastKey = key;
       await loadExperiments();

@@ -1,0 +1,248 @@
+"""The dashboard in headless Chromium against a real service with a tiny finished grid:
+what each page shows, that plots carry the data, no console errors, no request off the
+host, live updates without a reload. Screenshots go to out/screenshots/ (git-ignored).
+"""
+
+from __future__ import annotations
+
+import httpx
+import pytest
+
+from tests.dashboard.conftest import TINY_GRID, finished
+
+TRIALS = TINY_GRID["trials"]
+WAIT_MS = 20_000
+
+# The traces that carry a curve's mean, per plot: [{name, x, y}] (bands left out).
+MEAN_TRACES = """(sel) => [...document.querySelectorAll(sel)].map((el) => ({
+    plot: el.dataset.plot,
+    traces: (el.data || []).filter((t) => t.meta && t.meta.role === 'mean')
+        .map((t) => ({name: t.name, x: Array.from(t.x), y: Array.from(t.y)})),
+    all: (el.data || []).map((t) => ({role: t.meta && t.meta.role, n: (t.x || []).length})),
+}))"""
+
+# A picture has settled once it shows, or says it is missing.
+PICTURE_SETTLED = """(sel) => {
+    const f = document.querySelector(sel + ' figure.media');
+    const img = f && f.querySelector('img');
+    return !!f && (f.classList.contains('missing') || (!!img && img.complete && !img.hidden));
+}"""
+
+
+def open_page(tab, service, hash_: str) -> None:
+    tab.page.goto(f"{service.url}/{hash_}")
+
+
+def test_grid_list_shows_the_grid_with_its_progress(tab, service):
+    g = service.grid
+    open_page(tab, service, "#/")
+    row = tab.page.locator(f'tr[data-grid-id="{g["id"]}"]')
+    row.wait_for(timeout=WAIT_MS)
+    assert row.get_attribute("data-finished") == "yes"
+    assert "tiny" in row.inner_text()
+    bar = row.locator(".progress")
+    assert bar.get_attribute("data-done") == str(g["trials_total"])
+    assert bar.get_attribute("data-total") == str(g["trials_total"])
+    assert row.locator('.chip[data-state="completed"]').inner_text() == "completed 4"
+    tab.shot("grids")
+    tab.assert_clean()
+
+
+def test_grid_page_curves_stats_and_experiments(tab, service):
+    g = service.grid
+    open_page(tab, service, f"#/grids/{g['id']}")
+    page = tab.page
+    page.locator("#grid-curves .js-plotly-plot").first.wait_for(timeout=WAIT_MS)
+    page.wait_for_function(
+        "() => document.querySelectorAll('#grid-curves .js-plotly-plot')[0].data.length > 0",
+        timeout=WAIT_MS,
+    )
+    plots = page.evaluate(MEAN_TRACES, "#grid-curves .js-plotly-plot")
+    assert [p["plot"] for p in plots] == ["curves-spider"]  # one panel per body
+    means = plots[0]["traces"]
+    assert sorted(t["name"] for t in means) == ["IMC vanilla", "OL"]  # one per controller
+    for t in means:
+        assert t["x"] == list(range(1, TRIALS + 1))
+        assert len(t["y"]) == TRIALS
+        assert all(a <= b for a, b in zip(t["y"], t["y"][1:], strict=False))  # best so far
+    # Every curve has a band (two runs reached every trial): upper, lower, mean.
+    assert [a["role"] for a in plots[0]["all"]] == ["upper", "lower", "mean"] * 2
+    assert all(a["n"] == TRIALS for a in plots[0]["all"])
+
+    # The same curves from the API: the page plots what the endpoint says.
+    api = service.client.get(f"/api/v1/grids/{g['id']}/curves", params={"kind": "best"}).json()
+    api = api.get("data", api)
+    by_name = {t["name"]: t["y"] for t in means}
+    labels = {"open_loop": "OL", "imc_vanilla": "IMC vanilla"}
+    for c in api["curves"]:
+        assert by_name[labels[c["controller"]]] == pytest.approx(c["mean"])
+
+    # Switching to raw fitness redraws the same panel.
+    page.click('#grid-curves button[data-kind="raw"]')
+    page.wait_for_function(
+        "() => document.querySelector('#grid-curves .js-plotly-plot').layout.title.text"
+        ".includes('each trial')",
+        timeout=WAIT_MS,
+    )
+
+    stats = page.locator("#grid-stats table.stats-groups tbody tr")
+    stats.first.wait_for(timeout=WAIT_MS)
+    assert stats.count() == 2
+    per_body = page.locator("#grid-stats table.stats-per-body tbody tr")
+    assert per_body.count() == 1
+    cells = per_body.first.locator("td").all_inner_texts()
+    assert cells[0] == "spider" and cells[4] == "2"  # df = 2 + 2 - 2
+    assert page.locator("#grid-stats table.stats-grouped").count() == 1
+
+    exps = page.locator("#grid-experiments table.experiments tbody tr")
+    assert exps.count() == 4
+    assert page.locator('#grid-experiments a[href^="#/experiments/"]').count() == 4
+
+    # The retest: none yet; the button replays the 4 best trials with noise (POST),
+    # then the box plots show 4 values per metric without and with noise.
+    assert "no retest yet" in page.locator("#grid-retest").inner_text()
+    page.click("#grid-retest button.run-retest")
+    page.wait_for_function(
+        "() => document.querySelectorAll('#grid-retest .js-plotly-plot').length === 3",
+        timeout=120_000,
+    )
+    boxes = page.evaluate(
+        """() => [...document.querySelectorAll('#grid-retest .js-plotly-plot')].map((el) =>
+            el.data.map((t) => ({metric: t.meta.metric, which: t.meta.which,
+                                 n: Array.from(t.y).filter((v) => v !== null).length})))"""
+    )
+    assert [[(t["metric"], t["which"]) for t in b] for b in boxes] == [
+        [(m, "original"), (m, "noisy")] for m in ("fitness", "d_dir", "d_dev")
+    ]
+    assert all(t["n"] == 4 for b in boxes for t in b)
+    assert page.locator("#grid-retest table.stats-per-body tbody tr").count() == 1
+    page.click('#grid-curves button[data-kind="best"]')
+    page.wait_for_timeout(500)
+    tab.shot("grid")
+    tab.assert_clean()
+
+
+def test_experiment_page_trials_curve_params_and_gait(tab, service):
+    e = service.experiments[0]
+    open_page(tab, service, f"#/experiments/{e['id']}")
+    page = tab.page
+    rows = page.locator("#experiment-trials table.trials tbody tr")
+    rows.first.wait_for(timeout=WAIT_MS)
+    assert rows.count() == TRIALS
+    assert page.locator(f'#experiment-trials tr.best[data-trial="{e["best_trial"]}"]').count() == 1
+    page.wait_for_function(
+        "() => (document.querySelector('#experiment-curve .js-plotly-plot') || {}).data",
+        timeout=WAIT_MS,
+    )
+    traces = page.evaluate(
+        """() => document.querySelector('#experiment-curve .js-plotly-plot').data
+            .map((t) => ({role: t.meta.role, x: Array.from(t.x), y: Array.from(t.y)}))"""
+    )
+    assert [t["role"] for t in traces] == ["raw", "best"]
+    assert all(t["x"] == list(range(1, TRIALS + 1)) for t in traces)
+    assert traces[1]["y"][-1] == pytest.approx(e["best_fitness"])
+
+    # spider: 18 CPG weights, the best trial's parameters one row each.
+    assert page.locator("#experiment-params table.params tbody tr").count() == 18
+    summary = page.locator("#experiment-summary").inner_text()
+    assert "completed" in summary and e["body"] in summary
+    gait = page.locator("#experiment-gait figure.media")
+    gait.wait_for(timeout=WAIT_MS)
+    page.wait_for_function(
+        PICTURE_SETTLED,
+        arg="#experiment-gait",
+        timeout=60_000,
+    )
+    if gait.get_attribute("class").find("missing") >= 0:
+        assert "picture not available" in gait.inner_text()
+    else:
+        assert gait.locator("img").get_attribute("alt").startswith("gait of experiment")
+    tab.shot("experiment")
+    tab.assert_clean()
+
+
+def test_body_pages(tab, service):
+    open_page(tab, service, "#/bodies")
+    page = tab.page
+    rows = page.locator("table.bodies tbody tr")
+    rows.first.wait_for(timeout=WAIT_MS)
+    names = [r.split("\t")[0] for r in rows.all_inner_texts()]
+    assert {"spider", "gecko", "snake", "babyA", "babyB", "6677"} <= set(names)
+    spider = rows.nth(names.index("spider")).locator("td").all_inner_texts()
+    assert spider[3] == "8" and spider[5] == "18" and spider[7] == "4"  # hinges, weights, runs
+    tab.shot("bodies")
+    tab.assert_clean()
+
+    page.click('table.bodies a[href="#/bodies/spider"]')
+    page.locator("#body-experiments table tbody tr").first.wait_for(timeout=WAIT_MS)
+    assert page.locator("#body-experiments table tbody tr").count() == 4
+    assert page.locator("#body table.hinges tbody tr").count() == 8
+    page.wait_for_function(
+        PICTURE_SETTLED,
+        arg="#body-picture",
+        timeout=60_000,
+    )
+    fig = page.locator("#body-picture figure.media")
+    if "missing" in fig.get_attribute("class"):
+        assert "picture not available" in fig.inner_text()
+    else:
+        assert fig.locator("img").get_attribute("alt") == "rendered spider body"
+    tab.shot("body")
+    tab.assert_clean()
+
+
+def test_unknown_things_say_not_found(tab, service):
+    open_page(tab, service, "#/nowhere")
+    tab.page.get_by_text("Not found").wait_for(timeout=WAIT_MS)
+    tab.assert_clean()
+
+
+def test_token_prompt_and_header(tab, service, browser):
+    """With NURSERY_TOKEN set the page asks for the token, keeps it in localStorage and
+    sends it. Needs api/app.py to exempt the dashboard's paths from the token."""
+    from api.app import create_app
+    from tests.dashboard.conftest import with_dashboard
+    from tests.service.support import ServerThread, settings_for
+
+    settings = settings_for(__import__("pathlib").Path("."), db_url=service.db_url)
+    settings = settings.model_copy(update={"token": "s3cret", "dispatch": False})
+    app = with_dashboard(create_app(settings))
+    with ServerThread(app) as srv:
+        if httpx.get(f"{srv.url}/").status_code == 401:
+            pytest.skip("api/app.py's BearerAuth does not exempt / and /dashboard/static/ yet")
+        page = tab.page
+        # The tab's off-host guard allows only the main service; this one is another port.
+        page.context.unroute("**/*")
+        page.goto(f"{srv.url}/#/")
+        form = page.locator(".token-form")
+        form.wait_for(state="visible", timeout=WAIT_MS)
+        page.fill('.token-form input[name="token"]', "s3cret")
+        page.click('.token-form button[type="submit"]')
+        page.locator(f'tr[data-grid-id="{service.grid["id"]}"]').wait_for(timeout=WAIT_MS)
+        assert page.evaluate("() => localStorage.getItem('nursery.token')") == "s3cret"
+        # The one 401 before the token was given is expected; nothing else.
+        errors = [e for e in tab.errors if "401" not in e]
+        assert not errors, errors
+
+
+def test_live_update_shows_a_new_grid_without_reload(tab, service):
+    """Runs last: it submits a second (one-trial) grid to the running service."""
+    open_page(tab, service, "#/")
+    page = tab.page
+    page.locator(f'tr[data-grid-id="{service.grid["id"]}"]').wait_for(timeout=WAIT_MS)
+    page.evaluate("() => { window.__sameDocument = true; }")
+    r = service.client.post(
+        "/api/v1/grids",
+        json={**TINY_GRID, "name": "live", "controllers": ["open_loop"], "runs": 1, "trials": 1},
+    )
+    assert r.status_code == 201, r.text
+    gid = r.json()["id"]
+    row = page.locator(f'tr[data-grid-id="{gid}"]')
+    row.wait_for(timeout=WAIT_MS)
+    assert "live" in row.inner_text()
+    # ... and its progress moves on the open page until it has finished.
+    page.wait_for_selector(f'tr[data-grid-id="{gid}"][data-finished="yes"]', timeout=120_000)
+    assert page.evaluate("() => window.__sameDocument === true")
+    assert finished(service.client.get(f"/api/v1/grids/{gid}").json())
+    tab.shot("grids-live")
+    tab.assert_clean()
