@@ -5,6 +5,8 @@ host, live updates without a reload. Screenshots go to out/screenshots/ (git-ign
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import httpx
 import pytest
 
@@ -116,6 +118,12 @@ def test_grid_page_curves_stats_and_experiments(tab, service):
     ]
     assert all(t["n"] == 4 for b in boxes for t in b)
     assert page.locator("#grid-retest table.stats-per-body tbody tr").count() == 1
+    # Figures download with the token-capable fetch (a blob), named after the grid.
+    with page.expect_download(timeout=60_000) as dl:
+        page.click('button[data-download$="figures/curves?format=svg"]')
+    assert dl.value.suggested_filename == f"grid-{g['id']}-curves.svg"
+    assert "<svg" in open(dl.value.path()).read(2000)
+
     page.click('#grid-curves button[data-kind="best"]')
     page.wait_for_timeout(500)
     tab.shot("grid")
@@ -138,6 +146,10 @@ def test_experiment_page_trials_curve_params_and_gait(tab, service):
         """() => document.querySelector('#experiment-curve .js-plotly-plot').data
             .map((t) => ({role: t.meta.role, x: Array.from(t.x), y: Array.from(t.y)}))"""
     )
+    with page.expect_download() as dl:
+        page.click("#experiment-trials button[data-download]")
+    csv_lines = open(dl.value.path()).read().splitlines()
+    assert csv_lines[0].startswith("number,fitness") and len(csv_lines) == TRIALS + 1
     assert [t["role"] for t in traces] == ["raw", "best"]
     assert all(t["x"] == list(range(1, TRIALS + 1)) for t in traces)
     assert traces[1]["y"][-1] == pytest.approx(e["best_fitness"])
@@ -204,7 +216,7 @@ def test_token_prompt_and_header(tab, service, browser):
     from tests.dashboard.conftest import with_dashboard
     from tests.service.support import ServerThread, settings_for
 
-    settings = settings_for(__import__("pathlib").Path("."), db_url=service.db_url)
+    settings = settings_for(Path("."), db_url=service.db_url)
     settings = settings.model_copy(update={"token": "s3cret", "dispatch": False})
     app = with_dashboard(create_app(settings))
     with ServerThread(app) as srv:

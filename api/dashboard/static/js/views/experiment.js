@@ -1,7 +1,8 @@
 // #/experiments/{id} : state, learning curve, best trial's parameters, gait, trials.
 // Polled every 2 s while the experiment is queued or running (new trials appended).
 
-import { api, blob } from "../api.js";
+import { api } from "../api.js";
+import { downloadButton } from "../downloads.js";
 import { fill, h, link, note, num, progress, section, stateChip, table, when } from "../dom.js";
 import { controllerLabel } from "../labels.js";
 import { picture } from "../media.js";
@@ -97,23 +98,6 @@ function trialsTable(rows, bestTrial) {
   );
 }
 
-async function downloadCsv(id, button) {
-  button.disabled = true;
-  try {
-    const data = await blob(`/experiments/${id}/trials?format=csv`);
-    const url = URL.createObjectURL(data);
-    const a = h("a", { href: url, download: `experiment-${id}.csv` });
-    document.body.append(a);
-    a.click();
-    a.remove();
-    setTimeout(() => URL.revokeObjectURL(url), 1000);
-  } catch (err) {
-    button.after(failure(err, "CSV"));
-  } finally {
-    button.disabled = false;
-  }
-}
-
 export function experimentView(root, id) {
   document.title = `nursery: experiment ${id}`;
   const title = h("span", {}, `Experiment #${id}`);
@@ -125,7 +109,7 @@ export function experimentView(root, id) {
   const trials = section("Trials", "experiment-trials");
   root.append(head.el, curve.el, h("div", { class: "two" }, gait.el, params.el), trials.el);
   const plot = plotBox("experiment-curve");
-  const csv = h("button", { type: "button", class: "secondary", onclick: () => downloadCsv(id, csv) }, "Download CSV");
+  const csv = downloadButton("Download CSV", `/experiments/${id}/trials?format=csv`, `experiment-${id}.csv`);
 
   let rows = [];
   let gaitFor = null;

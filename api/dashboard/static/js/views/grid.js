@@ -9,6 +9,7 @@ import { poll } from "../poll.js";
 import { renderCurves } from "../charts/curves.js";
 import { renderRetest } from "../charts/retest.js";
 import { statsBlock } from "../tables/stats.js";
+import { downloadButton } from "../downloads.js";
 import { failure } from "./common.js";
 
 const ANALYSIS_EVERY_MS = 10000; // while running; once more when the grid finishes
@@ -74,7 +75,23 @@ export function gridView(root, id) {
   const stats = section("End values (best fitness after the last trial)", "grid-stats");
   const retest = section("Noise retest", "grid-retest");
   const exps = section("Experiments", "grid-experiments");
+  const files = h("div", { class: "toolbar files" });
   root.append(head.el, curves.el, stats.el, retest.el, exps.el);
+  (async () => {
+    const items = [];
+    if (await hasRoute("/grids/{}/figures/{}")) {
+      for (const name of ["curves", "end_values", "retest"]) {
+        for (const fmt of ["png", "svg"]) {
+          items.push(downloadButton(`${name}.${fmt}`, `/grids/${id}/figures/${name}?format=${fmt}`, `grid-${id}-${name}.${fmt}`));
+        }
+      }
+    }
+    if (await hasRoute("/grids/{}/report")) {
+      items.push(downloadButton("report.md", `/grids/${id}/report?format=markdown`, `grid-${id}-report.md`));
+      items.push(downloadButton("report.html", `/grids/${id}/report?format=html`, `grid-${id}-report.html`));
+    }
+    if (items.length) files.append(h("span", { class: "files-label" }, "Figures and report:"), ...items);
+  })();
 
   let kind = "best";
   const plots = h("div", { class: "plots" });
@@ -194,7 +211,7 @@ export function gridView(root, id) {
     }
     title.textContent = `Grid #${g.id}: ${g.name}`;
     document.title = `nursery: ${g.name}`;
-    fill(head.body, summary(g));
+    fill(head.body, summary(g), files);
     const key = JSON.stringify([g.trials_done, g.trials_total, g.states]);
     const finished = g.states.queued === 0 && g.states.running === 0;
     gridFinished = finished && g.states.completed > 0;
