@@ -5,11 +5,11 @@ import { h, note } from "./dom.js";
 const CONFIG = { displaylogo: false, responsive: true, modeBarButtonsToRemove: ["lasso2d", "select2d"] };
 
 const BASE_LAYOUT = {
-  margin: { l: 60, r: 20, t: 40, b: 50 },
+  margin: { l: 60, r: 20, t: 40, b: 80 },
   paper_bgcolor: "rgba(0,0,0,0)",
   plot_bgcolor: "#fff",
   font: { family: "system-ui, sans-serif", size: 12 },
-  legend: { orientation: "h", y: -0.2 },
+  legend: { orientation: "h", y: -0.3 },
   hovermode: "closest",
 };
 
