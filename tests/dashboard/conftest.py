@@ -67,7 +67,7 @@ class Service:
     db_url: str
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def service(tmp_path_factory) -> Iterator[Service]:
     from api.app import create_app
 
@@ -91,7 +91,7 @@ def service(tmp_path_factory) -> Iterator[Service]:
         yield Service(srv.url, client, grid, exps, settings.db_url)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def browser():
     if not CHROMIUM.exists():
         pytest.skip(f"{CHROMIUM} is missing (install Debian's chromium to run the browser tests)")

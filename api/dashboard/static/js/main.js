@@ -40,6 +40,10 @@ function liveDot() {
     const { ok, at } = ev.detail;
     el.className = ok ? "live ok" : "live down";
     el.textContent = ok ? `live · ${at.toLocaleTimeString()}` : `service not answering · ${at.toLocaleTimeString()}`;
+    el.title = "when the page last heard from the service";
+  });
+  window.addEventListener("nursery:stepfailed", (ev) => {
+    el.title = `the last refresh failed: ${ev.detail}`;
   });
 }
 
