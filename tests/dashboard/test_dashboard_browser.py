@@ -5,6 +5,8 @@ host, live updates without a reload. Screenshots go to out/screenshots/ (git-ign
 
 from __future__ import annotations
 
+import struct
+import zlib
 from pathlib import Path
 
 import httpx
@@ -206,6 +208,73 @@ def test_body_pages(tab, service):
 def test_unknown_things_say_not_found(tab, service):
     open_page(tab, service, "#/nowhere")
     tab.page.get_by_text("Not found").wait_for(timeout=WAIT_MS)
+    tab.assert_clean()
+
+
+def _openapi_edited(tab, edit) -> None:
+    """Serves the real /openapi.json to the page, changed by ``edit(paths)``."""
+
+    def handle(route) -> None:
+        resp = route.fetch()
+        doc = resp.json()
+        edit(doc["paths"])
+        route.fulfill(response=resp, json=doc)
+
+    tab.page.route("**/openapi.json", handle)
+
+
+def test_grid_page_without_analysis_endpoints_says_no_data(tab, service):
+    """A server without the analysis endpoints: notes instead of requests."""
+    _openapi_edited(
+        tab,
+        lambda paths: [paths.pop(p) for p in list(paths) if p.startswith("/api/v1/grids/{")],
+    )
+    asked = []
+    tab.page.on("request", lambda r: asked.append(r.url))
+    open_page(tab, service, f"#/grids/{service.grid['id']}")
+    page = tab.page
+    page.locator("#grid-experiments table.experiments tbody tr").first.wait_for(timeout=WAIT_MS)
+    page.get_by_text("this server has no curves endpoint").wait_for(timeout=WAIT_MS)
+    assert "this server has no statistics endpoint" in page.locator("#grid-stats").inner_text()
+    assert "this server has no retest endpoint" in page.locator("#grid-retest").inner_text()
+    assert page.locator("button[data-download]").count() == 0
+    analysis = ("/curves", "/stats", "/retest", "/figures/", "/report")
+    assert not [u for u in asked if "/api/v1/grids/" in u and any(a in u for a in analysis)]
+    tab.assert_clean()
+
+
+def pixel_png() -> bytes:
+    """A valid 1 x 1 PNG (one opaque pixel)."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        body = kind + data
+        return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body))
+
+    header = struct.pack(">IIBBBBB", 1, 1, 8, 6, 0, 0, 0)
+    pixels = zlib.compress(b"\x00\x1f\x77\xb4\xff")
+    chunks = chunk(b"IHDR", header) + chunk(b"IDAT", pixels) + chunk(b"IEND", b"")
+    return b"\x89PNG\r\n\x1a\n" + chunks
+
+
+def test_pictures_show_when_the_server_renders_them(tab, service):
+    """The page's side of the media endpoints: with the route listed and a PNG
+    answered (both supplied here), the <img> shows it with its alt text."""
+    route = "/api/v1/bodies/{name}/picture.png"
+    _openapi_edited(tab, lambda paths: paths.setdefault(route, {"get": {"responses": {}}}))
+    tab.page.route(
+        "**/api/v1/bodies/spider/picture.png",
+        lambda r: r.fulfill(status=200, body=pixel_png(), content_type="image/png"),
+    )
+    open_page(tab, service, "#/bodies/spider")
+    tab.page.wait_for_function(PICTURE_SETTLED, arg="#body-picture", timeout=WAIT_MS)
+    fig = tab.page.locator("#body-picture figure.media")
+    assert "missing" not in fig.get_attribute("class")
+    img = fig.locator("img")
+    assert img.get_attribute("alt") == "rendered spider body"
+    assert img.get_attribute("src").startswith("blob:")
+    assert tab.page.evaluate(
+        "() => document.querySelector('#body-picture img').naturalWidth"
+    ) == 1
     tab.assert_clean()
 
 
