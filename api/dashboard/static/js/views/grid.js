@@ -108,9 +108,12 @@ export function gridView(root, id) {
     loadCurves();
   }
 
+  let curvesAsked = 0; // a late answer for the other kind must not overwrite a newer one
   async function loadCurves() {
+    const asked = ++curvesAsked;
     try {
       const r = await analysis("/grids/{}/curves", `/grids/${id}/curves?kind=${kind}`);
+      if (asked !== curvesAsked) return;
       if (r === null) {
         plots.replaceChildren();
         fill(curvesStatus, note("no data yet: this server has no curves endpoint"));
@@ -118,7 +121,7 @@ export function gridView(root, id) {
         plots.replaceChildren();
         fill(curvesStatus, note("no data yet: no trial has finished"));
       } else {
-        fill(curvesStatus, r.partial ? note("partial: some experiments are still running", "warn") : null);
+        fill(curvesStatus, r.partial ? note("partial: some experiments have not reached their last trial", "warn") : null);
         renderCurves(plots, r);
       }
     } catch (err) {
