@@ -12,7 +12,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from sqlalchemy import and_, case, false, func, insert, or_, select, update
+from sqlalchemy import and_, func, insert, select, update
 from sqlalchemy.orm import Session
 
 from db.models import (
@@ -285,6 +285,7 @@ _COMMIT_OK = "ok"
 _COMMIT_DUPLICATE = "duplicate"
 _COMMIT_STALE = "stale"
 _COMMIT_GAP = "gap"
+_UNCHANGED = object()
 
 
 def _finite_or_none(x: Any) -> float | None:
@@ -297,73 +298,109 @@ def _finite_or_none(x: Any) -> float | None:
 def commit_trial(
     session: Session, experiment_id: int, token: str, record: Mapping[str, Any]
 ) -> str:
-    """Stores one trial record of the launch ``token`` (compare-and-set on the counter).
-
-    The experiment's row moves only if it is ``running`` under ``token`` and the record's
-    number is exactly ``trials_done + 1``; the newest checkpoint replaces the previous
-    one, which becomes ``checkpoint_before_best`` if this trial is the new best.
-
-    Args:
-        record: ``number``, ``params`` (floats), ``fitness``, the other metrics of
-            :data:`db.models.TRIAL_METRICS`, optional ``checkpoint`` (bytes) and any
-            further scalar fields (kept in ``extra``).
+    """Stores one trial record of the launch ``token``; see :func:`commit_trials`.
 
     Returns:
         ``"ok"``, ``"duplicate"`` (number already stored), ``"gap"`` (a number skipped)
         or ``"stale"`` (not running under this token).
     """
-    n = int(record["number"])
-    f = _finite_or_none(record.get("fitness"))
-    if f is None:
-        better = false()
-    else:
-        better = or_(Experiment.best_fitness.is_(None), Experiment.best_fitness < f)
+    return commit_trials(session, experiment_id, token, [record])[0]
+
+
+def commit_trials(
+    session: Session, experiment_id: int, token: str, records: Sequence[Mapping[str, Any]]
+) -> list[str]:
+    """Stores consecutive trial records of one launch in one compare-and-set.
+
+    The experiment's row moves only if it is ``running`` under ``token`` and still has
+    the ``trials_done`` read here; records must continue it without a gap (a number
+    already stored is a duplicate and skipped). The newest checkpoint replaces the
+    previous one, and the checkpoint taken before the best trial is kept as
+    ``checkpoint_before_best`` (what the noise retest replays from). One UPDATE and one
+    multi-row INSERT however many records: the write path of the dispatcher.
+
+    Args:
+        records: in order; each has ``number``, ``params`` (floats), ``fitness``, the
+            other metrics of :data:`db.models.TRIAL_METRICS`, optional ``checkpoint``
+            (bytes) and any further scalar fields (kept in ``extra``).
+
+    Returns:
+        One status per record: ``"ok"``, ``"duplicate"``, ``"gap"`` or ``"stale"``.
+    """
+    row = session.execute(
+        select(
+            Experiment.state, Experiment.run_token, Experiment.trials_done,
+            Experiment.best_fitness, Experiment.best_trial,
+        ).where(Experiment.id == experiment_id)
+    ).first()
+    if row is None or row[0] != RUNNING or row[1] != token:
+        return [_COMMIT_STALE] * len(records)
+    done0 = int(row[2])
+    best_f, best_n = row[3], row[4]
+    statuses: list[str] = []
+    accepted: list[Mapping[str, Any]] = []
+    expected = done0 + 1
+    for rec in records:
+        n = int(rec["number"])
+        if n < expected:
+            statuses.append(_COMMIT_DUPLICATE)
+        elif n > expected or (statuses and statuses[-1] == _COMMIT_GAP):
+            statuses.append(_COMMIT_GAP)
+        else:
+            statuses.append(_COMMIT_OK)
+            accepted.append(rec)
+            expected += 1
+    if not accepted:
+        return statuses
+    before_best: Any = _UNCHANGED
+    for i, rec in enumerate(accepted):
+        f = _finite_or_none(rec.get("fitness"))
+        if f is not None and (best_f is None or f > best_f):
+            best_f, best_n = f, int(rec["number"])
+            # The state this trial started from: the stored newest checkpoint, or the
+            # checkpoint of the record before it in this batch.
+            before_best = (
+                Experiment.checkpoint_last if i == 0 else accepted[i - 1].get("checkpoint")
+            )
+    values: dict[str, Any] = {
+        "trials_done": int(accepted[-1]["number"]),
+        "best_fitness": best_f,
+        "best_trial": best_n,
+        "checkpoint_last": accepted[-1].get("checkpoint"),
+    }
+    if before_best is not _UNCHANGED:
+        values["checkpoint_before_best"] = before_best
     res = session.execute(
         update(Experiment)
         .where(
             Experiment.id == experiment_id,
             Experiment.state == RUNNING,
             Experiment.run_token == token,
-            Experiment.trials_done == n - 1,
+            Experiment.trials_done == done0,
         )
-        .values(
-            trials_done=n,
-            checkpoint_before_best=case(
-                (better, Experiment.checkpoint_last), else_=Experiment.checkpoint_before_best
-            ),
-            best_trial=case((better, n), else_=Experiment.best_trial),
-            best_fitness=case((better, f), else_=Experiment.best_fitness),
-            checkpoint_last=record.get("checkpoint"),
-        )
+        .values(**values)
         .execution_options(synchronize_session=False)
     )
-    if res.rowcount != 1:
-        row = session.execute(
-            select(Experiment.state, Experiment.run_token, Experiment.trials_done).where(
-                Experiment.id == experiment_id
-            )
-        ).first()
-        if row is None or row[0] != RUNNING or row[1] != token:
-            return _COMMIT_STALE
-        return _COMMIT_DUPLICATE if n <= row[2] else _COMMIT_GAP
-    values = {k: _finite_or_none(record.get(k)) for k in TRIAL_METRICS}
-    values["fitness"] = f
+    if res.rowcount != 1:  # moved meanwhile (another writer): nothing stored
+        return [_COMMIT_STALE] * len(records)
     known = set(TRIAL_METRICS) | {"number", "params", "checkpoint", "kind"}
-    extra = {
-        k: v
-        for k, v in record.items()
-        if k not in known and (v is None or isinstance(v, (int, float, str, bool)))
-    }
-    session.execute(
-        insert(Trial).values(
+    rows = []
+    for rec in accepted:
+        r = {k: _finite_or_none(rec.get(k)) for k in TRIAL_METRICS}
+        extra = {
+            k: v
+            for k, v in rec.items()
+            if k not in known and (v is None or isinstance(v, (int, float, str, bool)))
+        }
+        r.update(
             experiment_id=experiment_id,
-            number=n,
-            params=pack_params(record.get("params") or ()),
+            number=int(rec["number"]),
+            params=pack_params(rec.get("params") or ()),
             extra=extra or None,
-            **values,
         )
-    )
-    return _COMMIT_OK
+        rows.append(r)
+    session.execute(insert(Trial), rows)
+    return statuses
 
 
 def trial_rows(

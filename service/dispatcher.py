@@ -298,14 +298,28 @@ class Dispatcher:
     def _apply(self, s: Any, batch: list[tuple[str, int, str, Any]]) -> tuple[int, bool]:
         committed = 0
         wake = False
+        # Consecutive trials of one launch are committed together (one compare-and-set);
+        # any other message of that experiment flushes them first, keeping its order.
+        pending: dict[int, tuple[str, list[dict[str, Any]]]] = {}
+
+        def flush(eid: int) -> None:
+            nonlocal committed
+            token, recs = pending.pop(eid)
+            statuses = store.commit_trials(s, eid, token, recs)
+            committed += statuses.count("ok")
+            if "gap" in statuses:
+                log.error("experiment %d: trials out of order in %s", eid,
+                          [r.get("number") for r in recs])
+
         for kind, eid, token, payload in batch:
             if kind == "trial":
-                res = store.commit_trial(s, eid, token, payload)
-                if res == "ok":
-                    committed += 1
-                elif res == "gap":
-                    log.error("experiment %d: trial %s out of order", eid, payload.get("number"))
-            elif kind == "start":
+                if eid in pending and pending[eid][0] != token:
+                    flush(eid)
+                pending.setdefault(eid, (token, []))[1].append(payload)
+                continue
+            if eid in pending:
+                flush(eid)
+            if kind == "start":
                 store.record_worker(
                     s,
                     eid,
@@ -325,4 +339,6 @@ class Dispatcher:
                 wake = True
                 if new is not None:
                     log.warning("experiment %d launch died (%s): %s", eid, new, payload)
+        for eid in list(pending):
+            flush(eid)
         return committed, wake

@@ -270,3 +270,40 @@ def test_reads_never_locked_while_writing(tmp_path):
     assert con.execute("SELECT count(*) FROM trials").fetchone()[0] == 800
     con.close()
     d.dispose()
+
+
+def test_commit_trials_batch_matches_one_by_one(db):
+    """A batch commit stores the same trials, best and checkpoints as single commits."""
+    _, (a, b) = _grid(db, n=2, trials=8)
+    fits = [1.0, 3.0, 2.0, 5.0, 4.0, 5.0]
+    recs = [_rec(n, f, f"c{n}".encode()) for n, f in enumerate(fits, 1)]
+    with db.session() as s:
+        store.claim(s, a, "t")
+        store.claim(s, b, "t")
+    with db.session() as s:
+        for r in recs:
+            store.commit_trial(s, a, "t", r)
+    with db.session() as s:
+        assert store.commit_trials(s, b, "t", recs[:2]) == ["ok", "ok"]
+        got = store.commit_trials(s, b, "t", [recs[1], *recs[2:], _rec(8, 0.0)])
+        assert got == ["duplicate", "ok", "ok", "ok", "ok", "gap"]
+    with db.session(write=False) as s:
+        ea, eb = store.get_experiment(s, a), store.get_experiment(s, b)
+        for k in ("trials_done", "best_trial", "best_fitness", "checkpoint_last",
+                  "checkpoint_before_best"):
+            assert getattr(ea, k) == getattr(eb, k), k
+        assert (eb.best_trial, eb.checkpoint_before_best) == (4, b"c3")
+        strip = [{k: v for k, v in r.items()} for r in store.trial_rows(s, a)]
+        assert strip == store.trial_rows(s, b)
+
+
+def test_commit_trials_best_first_in_batch_uses_stored_checkpoint(db):
+    _, (a,) = _grid(db, trials=5)
+    with db.session() as s:
+        store.claim(s, a, "t")
+        store.commit_trials(s, a, "t", [_rec(1, 1.0, b"c1")])
+    with db.session() as s:
+        store.commit_trials(s, a, "t", [_rec(2, 9.0, b"c2"), _rec(3, 0.0, b"c3")])
+    with db.session(write=False) as s:
+        e = store.get_experiment(s, a)
+        assert (e.best_trial, e.checkpoint_before_best, e.checkpoint_last) == (2, b"c1", b"c3")
