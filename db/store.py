@@ -448,13 +448,16 @@ def grid_fitness_rows(session: Session, grid_id: int) -> list[tuple[int, int, fl
 
     Served from the covering index ``ix_trials_curve``; the input of learning curves.
     """
+    # An IN over the grid's experiment ids lets SQLite walk the covering index in order
+    # (no temporary B-tree for the ORDER BY, as a JOIN needs).
     q = (
         select(Trial.experiment_id, Trial.number, Trial.fitness)
-        .join(Experiment, Experiment.id == Trial.experiment_id)
-        .where(Experiment.grid_id == grid_id)
+        .where(
+            Trial.experiment_id.in_(select(Experiment.id).where(Experiment.grid_id == grid_id))
+        )
         .order_by(Trial.experiment_id, Trial.number)
     )
-    return [tuple(r) for r in session.execute(q).all()]
+    return [tuple(r) for r in session.execute(q)]
 
 
 def grid_best_so_far(session: Session, grid_id: int) -> dict[int, list[float | None]]:

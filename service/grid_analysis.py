@@ -28,29 +28,29 @@ def _grid_or_404(s: Any, grid_id: int) -> Any:
     return grid
 
 
-def trial_rows(db: Database, grid_id: int) -> tuple[list[dict[str, Any]], dict[int, int]]:
-    """``(rows, trials_total)``: one row per trial of the grid (experiment_id, body,
-    controller, learner, run, number, fitness), and each experiment's intended total."""
+def trial_rows(db: Database, grid_id: int) -> tuple[Any, dict[int, int]]:
+    """``(rows, trials_total)``: a DataFrame with one row per trial of the grid
+    (experiment_id, body, controller, learner, run, number, fitness; the columns
+    ``service.analysis`` takes), and each experiment's intended number of trials."""
+    import pandas as pd
+
     with db.session(write=False) as s:
         _grid_or_404(s, grid_id)
         exps = {
             e.id: e
             for e in s.scalars(select(Experiment).where(Experiment.grid_id == grid_id))
         }
-        rows = [
-            {
-                "experiment_id": eid,
-                "body": exps[eid].body,
-                "controller": exps[eid].controller,
-                "learner": exps[eid].learner,
-                "run": exps[eid].run,
-                "number": n,
-                "fitness": f,
-            }
-            for eid, n, f in store.grid_fitness_rows(s, grid_id)
-            if f is not None
-        ]
-        return rows, {eid: e.trials_total for eid, e in exps.items()}
+        fit = store.grid_fitness_rows(s, grid_id)
+    frame = pd.DataFrame(fit, columns=["experiment_id", "number", "fitness"])
+    frame = frame[frame["fitness"].notna()]
+    meta = pd.DataFrame(
+        [(e.id, e.body, e.controller, e.learner, e.run) for e in exps.values()],
+        columns=["experiment_id", "body", "controller", "learner", "run"],
+    )
+    rows = frame.merge(meta, on="experiment_id", how="left")[
+        ["experiment_id", "body", "controller", "learner", "run", "number", "fitness"]
+    ]
+    return rows, {eid: e.trials_total for eid, e in exps.items()}
 
 
 def retest_rows(
