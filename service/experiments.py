@@ -121,6 +121,17 @@ def trials(
         return [flatten(r) for r in rows], int(exp.trials_done)
 
 
+def trials_frame(db: Database, experiment_id: int) -> Any:
+    """The same flat trial rows as a pandas DataFrame (columns as in the CSV)."""
+    import pandas as pd
+
+    rows, _ = trials(db, experiment_id)
+    n = max((sum(1 for k in r if k.startswith("params_")) for r in rows), default=0)
+    cols = trial_columns(n)
+    extra = sorted({k for r in rows for k in r} - set(cols))
+    return pd.DataFrame(rows, columns=cols + extra)
+
+
 def trials_csv(rows: Iterable[dict[str, Any]]) -> str:
     """CSV of flat trial rows, same columns as the JSON (extra fields after params)."""
     rows = list(rows)

@@ -15,7 +15,7 @@ from typing import Any
 from sqlalchemy import delete, select
 
 from db import Database, Experiment, Retest, Trial, store
-from service.errors import InvalidInput, NotFound
+from service.errors import Conflict, InvalidInput, NotFound
 from service.settings import Settings
 
 DEFAULT_NOISE_SIGMA = 0.05
@@ -112,7 +112,8 @@ def run_retest(
 
     Raises:
         NotFound: no such grid.
-        InvalidInput: a bad sigma, or no completed experiment to retest.
+        InvalidInput: a bad sigma.
+        Conflict: no completed experiment to retest.
     """
     import ray
 
@@ -137,7 +138,7 @@ def run_retest(
             t = s.get(Trial, (e.id, e.best_trial))
             jobs.append((e, t, experiment_spec(e), e.checkpoint_before_best))
     if not jobs:
-        raise InvalidInput(("path", "grid_id"), "the grid has no completed experiment to retest")
+        raise Conflict(f"grid {grid_id} has no completed experiment to retest yet")
     init_ray(settings)
     from db import unpack_params
 

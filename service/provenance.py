@@ -28,7 +28,8 @@ def package_versions() -> dict[str, str | None]:
 
 @functools.cache
 def git_commit() -> str | None:
-    """The project's git commit (with ``-dirty`` if the tree has changes), if known."""
+    """The project's git commit, if known; ``-dirty`` appended if tracked files differ
+    from it (looked up once per process)."""
     try:
         head = subprocess.run(
             ["git", "rev-parse", "HEAD"],
@@ -40,7 +41,15 @@ def git_commit() -> str | None:
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return None
-    return head or None
+    if not head:
+        return None
+    try:
+        dirty = subprocess.run(
+            ["git", "diff", "--quiet", "HEAD", "--"], cwd=PROJECT_ROOT, timeout=10
+        ).returncode == 1
+    except (OSError, subprocess.SubprocessError):
+        dirty = False
+    return f"{head}-dirty" if dirty else head
 
 
 def environment() -> dict[str, Any]:

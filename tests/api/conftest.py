@@ -3,7 +3,7 @@ import pytest
 from tests.service.support import ensure_ray
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture
 def ray_address() -> str:
-    """The session's local Ray cluster (started once)."""
+    """The address of the session's local Ray cluster (started once, on first use)."""
     return ensure_ray()

@@ -299,3 +299,13 @@ def test_token_required_except_health(tmp_path):
         assert ok.status_code == 200
         assert c.get("/docs").status_code == 401
     n.close()
+
+
+def test_analysis_of_a_grid_without_trials(served):
+    _, c = served
+    gid = c.post("/api/v1/grids", json={**GRID, "bodies": ["snake"], "runs": 1}).json()["id"]
+    assert c.get(f"/api/v1/grids/{gid}/curves").status_code == 200
+    assert c.get(f"/api/v1/grids/{gid}/stats").status_code == 200
+    assert c.get(f"/api/v1/grids/{gid}/figures/curves").status_code == 200
+    assert c.get(f"/api/v1/grids/{gid}/report").status_code == 200
+    assert c.post(f"/api/v1/grids/{gid}/retest", json={}).status_code == 409

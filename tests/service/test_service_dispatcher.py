@@ -216,3 +216,18 @@ def test_write_path_drops_stale_and_duplicate_records(tmp_path):
     assert d.write([("trial", a, "tok", r2), ("end", a, "tok", None)]) == 1
     assert state(n, a) == "queued"  # 2 of 3 done: back to the queue to finish
     n.close()
+
+
+def test_trials_frame_has_export_columns(tmp_path):
+    n = make(tmp_path)
+    _, (a,) = grid(n, trials=3)
+    n.start()
+    try:
+        wait_for(lambda: state(n, a) == "completed", 20)
+        df = experiments.trials_frame(n.db, a)
+        assert list(df.columns[:4]) == ["number", "fitness", "d_dir", "d_dev"]
+        assert "params_5" in df.columns and len(df) == 3
+        csv_header = experiments.trials_csv(experiments.trials(n.db, a)[0]).splitlines()[0]
+        assert csv_header.split(",") == list(df.columns)
+    finally:
+        n.close()
