@@ -7,7 +7,6 @@ Needs an OpenGL back end without a screen: ``MUJOCO_GL=egl`` (Mesa's software EG
 from __future__ import annotations
 
 import io
-from collections.abc import Iterator
 
 import mujoco
 import numpy as np
@@ -34,27 +33,59 @@ def render_frame(sim: Simulation, width: int = 640, height: int = 480) -> np.nda
         return renderer.render().copy()
 
 
-def frames(sim: Simulation, commands: Iterator[np.ndarray], every: int = 2,
-           width: int = 320, height: int = 240) -> Iterator[np.ndarray]:
-    """Frames of a trial driven by ``commands``, one for every ``every`` control periods."""
-    with mujoco.Renderer(sim.model, height=height, width=width) as renderer:
-        cam = _camera(sim)
-        offset = cam.lookat - sim.core_position()
-        for n, u in enumerate(commands):
-            sim.step(u)
-            if n % every == 0:
-                cam.lookat[:] = sim.core_position() + offset
-                renderer.update_scene(sim.data, camera=cam)
-                yield renderer.render().copy()
+class FrameRecorder:
+    """Frames of a running trial, a camera following the core; call ``capture`` per step.
+
+    Args:
+        sim: the simulation being run (after its reset).
+        every: keep one frame for every ``every`` calls to ``capture``.
+    """
+
+    def __init__(self, sim: Simulation, every: int = 1, width: int = 320,
+                 height: int = 240) -> None:
+        self.sim = sim
+        self.every = max(1, every)
+        self.frames: list[np.ndarray] = []
+        self._calls = 0
+        self._renderer = mujoco.Renderer(sim.model, height=height, width=width)
+        self._camera = _camera(sim, distance=None)
+        self._offset = self._camera.lookat - sim.core_position()
+
+    def capture(self) -> None:
+        if self._calls % self.every == 0:
+            self._camera.lookat[:] = self.sim.core_position() + self._offset
+            self._renderer.update_scene(self.sim.data, camera=self._camera)
+            self.frames.append(self._renderer.render().copy())
+        self._calls += 1
+
+    def close(self) -> None:
+        self._renderer.close()
+
+    def __enter__(self) -> FrameRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 def png_bytes(image: np.ndarray) -> bytes:
-    """Encode an RGB array as PNG (matplotlib's writer, already a dependency)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.image
+    """Encode an RGB array as PNG."""
+    from PIL import Image
 
     buf = io.BytesIO()
-    matplotlib.image.imsave(buf, image, format="png")
+    Image.fromarray(image).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def gif_bytes(frames: list[np.ndarray], fps: float = 10.0) -> bytes:
+    """Encode RGB frames as a looping animated GIF."""
+    from PIL import Image
+
+    if not frames:
+        raise ValueError("no frames to encode")
+    images = [Image.fromarray(f).convert("P", palette=Image.Palette.ADAPTIVE, colors=128)
+              for f in frames]
+    buf = io.BytesIO()
+    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:],
+                   duration=int(round(1000 / fps)), loop=0, optimize=True)
     return buf.getvalue()

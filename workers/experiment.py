@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
@@ -125,13 +125,21 @@ class ExperimentContext:
         return after
 
     # -- one trial ------------------------------------------------------------------------
-    def run_trial(self, params: np.ndarray, noise_sigma: float, noise_seed: int) -> TrialResult:
+    def run_trial(
+        self,
+        params: np.ndarray,
+        noise_sigma: float,
+        noise_seed: int,
+        on_step: Callable[[Simulation], None] | None = None,
+    ) -> TrialResult:
         """Run one trial with the controller's current state (which then learns).
 
         Args:
             params: ``(d,)`` CPG parameters in [0, 1].
             noise_sigma: actuator noise std on the normalised command.
             noise_seed: seed of the simulator's noise generator.
+            on_step: called with the simulation after every control period (to render
+                a gait); it must not change the simulation.
 
         Returns:
             The outcome and the trial's statistics.
@@ -162,6 +170,8 @@ class ExperimentContext:
             sim.step(u)
             y = _state(sim)
             t2 = clock()
+            if on_step is not None:
+                on_step(sim)
             ctrl.observe(y, r)
             t3 = clock()
             t_ctrl += (t1 - t0) + (t3 - t2)
@@ -332,6 +342,7 @@ def replay_trial(
     checkpoint_before: bytes | None,
     noise_sigma: float,
     noise_seed: int,
+    on_step: Callable[[Simulation], None] | None = None,
 ) -> ReplayResult:
     """Replay one recorded trial, optionally with actuator noise (the retest).
 
@@ -347,6 +358,7 @@ def replay_trial(
         noise_sigma: std of the Gaussian noise on each normalised command, fresh each
             control update.
         noise_seed: seed of that noise.
+        on_step: called with the simulation after every control period (a gait video).
 
     Returns:
         The replay's outcome and the noise actually applied.
@@ -359,7 +371,7 @@ def replay_trial(
     p = np.asarray(params, dtype=np.float64)
     if p.shape != (ctx.d,):
         raise ValueError(f"params has {p.size} values, the body needs {ctx.d}")
-    res = ctx.run_trial(p, float(noise_sigma), int(noise_seed))
+    res = ctx.run_trial(p, float(noise_sigma), int(noise_seed), on_step)
     o = res.outcome
     return ReplayResult(
         fitness=float(o.fitness), d_dir=float(o.d_dir), d_dev=float(o.d_dev),
