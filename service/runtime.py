@@ -45,6 +45,7 @@ def init_ray(settings: Settings) -> dict[str, Any]:
         if settings.ray_address:
             ctx = ray.init(address=settings.ray_address, log_to_driver=False)
         else:
+            _loopback_only()
             ctx = ray.init(
                 address="local",
                 num_cpus=settings.ray_num_cpus,
@@ -53,6 +54,21 @@ def init_ray(settings: Settings) -> dict[str, Any]:
                 log_to_driver=False,
             )
         return dict(getattr(ctx, "address_info", {}) or {})
+
+
+def _loopback_only() -> None:
+    """Keeps a local cluster on 127.0.0.1.
+
+    Ray 2.60 turns ``_node_ip_address="127.0.0.1"`` into the machine's address
+    (``resolve_ip_for_localhost``) and its GCS then listens on every interface, unless
+    ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0`` (measured: GCS on ``127.0.0.1`` only). The
+    variable is read when ``ray`` is imported, here and in the processes Ray starts
+    (which inherit it), so it is set in the environment and in the imported constant.
+    """
+    os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+    from ray._private import ray_constants
+
+    ray_constants.ENABLE_RAY_CLUSTER = False
 
 
 def cluster_cpus() -> int:
