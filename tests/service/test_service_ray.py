@@ -61,3 +61,64 @@ def test_worker_killed_mid_experiment_completes_contiguous(ray_address, tmp_path
         assert_equal_to_reference(rows, reference_trials(e))
     finally:
         n.close()
+
+
+def _running_with(n, eid, k):
+    with n.db.session(write=False) as s:
+        x = store.get_experiment(s, eid)
+        if x.state == "running" and x.trials_done >= k:
+            return x.worker_pid, x.trials_done
+        return None
+
+
+def test_cancel_real_experiment_then_resume_equal_to_uninterrupted(ray_address, tmp_path):
+    n = Nursery(settings_for(tmp_path))
+    _, (eid,) = grids.create_grid(
+        n.db, n.settings, name="cancel", bodies=["gecko"], controllers=["imc_vanilla"],
+        runs=1, trials=30, trial_seconds=20.0, seed=6,
+    )
+    n.start()
+    try:
+        wait_for(lambda: _running_with(n, eid, 2), 120, 0.05)
+        out = experiments.cancel(n.db, eid)
+        n.wake()
+        assert out["state"] == "cancelled"
+        wait_for(lambda: not n.dispatcher.active_ids(), 30, 0.05)
+        done = experiments.get_experiment(n.db, eid)["trials_done"]
+        assert done < 30
+        import time
+
+        time.sleep(1.0)  # nothing more arrives from the cancelled worker
+        assert experiments.get_experiment(n.db, eid)["trials_done"] == done
+        experiments.resume(n.db, eid)
+        n.wake()
+        wait_for(lambda: experiments.get_experiment(n.db, eid)["state"] == "completed", 180, 0.2)
+        e = experiments.get_experiment(n.db, eid)
+        rows, _ = experiments.trials(n.db, eid)
+        assert_equal_to_reference(rows, reference_trials(e))
+    finally:
+        n.close()
+
+
+def test_failed_real_experiment_resumed(ray_address, tmp_path):
+    n = Nursery(settings_for(tmp_path, max_retries=0))
+    _, (eid,) = grids.create_grid(
+        n.db, n.settings, name="fail", bodies=["spider"], controllers=["imc_reservoir"],
+        runs=1, trials=24, trial_seconds=20.0, seed=9,
+    )
+    n.start()
+    try:
+        pid, _ = wait_for(lambda: _running_with(n, eid, 2), 120, 0.05)
+        os.kill(pid, signal.SIGKILL)
+        wait_for(lambda: experiments.get_experiment(n.db, eid)["state"] == "failed", 60, 0.1)
+        e = experiments.get_experiment(n.db, eid)
+        assert e["reason"] and "Error" in e["reason"], e["reason"]
+        assert 2 <= e["trials_done"] < 24
+        experiments.resume(n.db, eid)
+        n.wake()
+        wait_for(lambda: experiments.get_experiment(n.db, eid)["state"] == "completed", 180, 0.2)
+        e = experiments.get_experiment(n.db, eid)
+        rows, _ = experiments.trials(n.db, eid)
+        assert_equal_to_reference(rows, reference_trials(e))
+    finally:
+        n.close()
