@@ -12,7 +12,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from sqlalchemy import and_, func, insert, select, update
+from sqlalchemy import and_, bindparam, func, select, update
 from sqlalchemy.orm import Session
 
 from db.models import (
@@ -295,6 +295,37 @@ def _finite_or_none(x: Any) -> float | None:
     return x if math.isfinite(x) else None
 
 
+_SELECT_COUNTERS = select(
+    Experiment.state,
+    Experiment.run_token,
+    Experiment.trials_done,
+    Experiment.best_fitness,
+    Experiment.best_trial,
+).where(Experiment.id == bindparam("eid"))
+
+_UPDATE_BASE = update(Experiment.__table__).where(
+    Experiment.__table__.c.id == bindparam("eid"),
+    Experiment.__table__.c.state == RUNNING,
+    Experiment.__table__.c.run_token == bindparam("tok"),
+    Experiment.__table__.c.trials_done == bindparam("done0"),
+)
+_UPDATE_VALUES = {
+    "trials_done": bindparam("n"),
+    "best_fitness": bindparam("bf"),
+    "best_trial": bindparam("bn"),
+    "checkpoint_last": bindparam("ck"),
+}
+_UPDATE_KEEP_BEFORE_BEST = _UPDATE_BASE.values(**_UPDATE_VALUES)
+# SET expressions see the row's old values: the checkpoint stored before this batch.
+_UPDATE_BEFORE_BEST_FROM_LAST = _UPDATE_BASE.values(
+    **_UPDATE_VALUES, checkpoint_before_best=Experiment.__table__.c.checkpoint_last
+)
+_UPDATE_BEFORE_BEST_GIVEN = _UPDATE_BASE.values(
+    **_UPDATE_VALUES, checkpoint_before_best=bindparam("bb")
+)
+_INSERT_TRIAL = Trial.__table__.insert()
+
+
 def commit_trial(
     session: Session, experiment_id: int, token: str, record: Mapping[str, Any]
 ) -> str:
@@ -327,12 +358,8 @@ def commit_trials(
     Returns:
         One status per record: ``"ok"``, ``"duplicate"``, ``"gap"`` or ``"stale"``.
     """
-    row = session.execute(
-        select(
-            Experiment.state, Experiment.run_token, Experiment.trials_done,
-            Experiment.best_fitness, Experiment.best_trial,
-        ).where(Experiment.id == experiment_id)
-    ).first()
+    conn = session.connection()  # Core statements, built once: this is the hot path
+    row = conn.execute(_SELECT_COUNTERS, {"eid": experiment_id}).first()
     if row is None or row[0] != RUNNING or row[1] != token:
         return [_COMMIT_STALE] * len(records)
     done0 = int(row[2])
@@ -362,25 +389,23 @@ def commit_trials(
             before_best = (
                 Experiment.checkpoint_last if i == 0 else accepted[i - 1].get("checkpoint")
             )
-    values: dict[str, Any] = {
-        "trials_done": int(accepted[-1]["number"]),
-        "best_fitness": best_f,
-        "best_trial": best_n,
-        "checkpoint_last": accepted[-1].get("checkpoint"),
+    params = {
+        "eid": experiment_id,
+        "tok": token,
+        "done0": done0,
+        "n": int(accepted[-1]["number"]),
+        "bf": best_f,
+        "bn": best_n,
+        "ck": accepted[-1].get("checkpoint"),
     }
-    if before_best is not _UNCHANGED:
-        values["checkpoint_before_best"] = before_best
-    res = session.execute(
-        update(Experiment)
-        .where(
-            Experiment.id == experiment_id,
-            Experiment.state == RUNNING,
-            Experiment.run_token == token,
-            Experiment.trials_done == done0,
-        )
-        .values(**values)
-        .execution_options(synchronize_session=False)
-    )
+    if before_best is _UNCHANGED:
+        stmt = _UPDATE_KEEP_BEFORE_BEST
+    elif before_best is Experiment.checkpoint_last:
+        stmt = _UPDATE_BEFORE_BEST_FROM_LAST
+    else:
+        stmt = _UPDATE_BEFORE_BEST_GIVEN
+        params["bb"] = before_best
+    res = conn.execute(stmt, params)
     if res.rowcount != 1:  # moved meanwhile (another writer): nothing stored
         return [_COMMIT_STALE] * len(records)
     known = set(TRIAL_METRICS) | {"number", "params", "checkpoint", "kind"}
@@ -399,7 +424,7 @@ def commit_trials(
             extra=extra or None,
         )
         rows.append(r)
-    session.execute(insert(Trial), rows)
+    conn.execute(_INSERT_TRIAL, rows)
     return statuses
 
 
