@@ -17,29 +17,36 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from service.errors import Conflict, InvalidInput, NotFound
+from service.errors import Conflict, InvalidInput, NotFound, RenderUnavailable
 from service.nursery import Nursery
-from service.settings import Settings
+from service.settings import Settings, apply_process_environment
 
 log = logging.getLogger(__name__)
 
 API_PREFIX = "/api/v1"
-OPEN_PATHS = frozenset({"/health"})
+OPEN_PATHS = ("/health",)
 
 
 class BearerAuth:
-    """Every request but ``/health`` needs ``Authorization: Bearer <token>``, else 401.
+    """Every request needs ``Authorization: Bearer <token>``, else 401, except
+    ``/health`` and the dashboard's page and static files (``open_paths``: a path
+    ending in ``/`` is a prefix, any other is exact).
 
     An ASGI middleware rather than a dependency, so that the check comes before any
     parsing of the request (a malformed body without a token is a 401, not a 422).
     """
 
-    def __init__(self, app: ASGIApp, token: str) -> None:
+    def __init__(self, app: ASGIApp, token: str, open_paths: tuple[str, ...] = OPEN_PATHS):
         self.app = app
         self.expected = f"Bearer {token}".encode()
+        self.exact = frozenset(p for p in open_paths if not p.endswith("/") or p == "/")
+        self.prefixes = tuple(p for p in open_paths if p.endswith("/") and p != "/")
+
+    def _open(self, path: str) -> bool:
+        return path in self.exact or path.startswith(self.prefixes)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http" or scope.get("path") in OPEN_PATHS:
+        if scope["type"] != "http" or self._open(scope.get("path", "")):
             await self.app(scope, receive, send)
             return
         got = b""
@@ -66,6 +73,10 @@ def _install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(Conflict)
     async def _conflict(_req: Request, exc: Conflict) -> JSONResponse:
         return JSONResponse({"detail": str(exc)}, status_code=409)
+
+    @app.exception_handler(RenderUnavailable)
+    async def _render(_req: Request, exc: RenderUnavailable) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=503)
 
     @app.exception_handler(InvalidInput)
     async def _invalid(_req: Request, exc: InvalidInput) -> JSONResponse:
@@ -94,6 +105,17 @@ def _analysis_router() -> APIRouter | None:
     return analysis.router
 
 
+def _mount_dashboard(app: FastAPI) -> tuple[str, ...]:
+    """Mounts the browser dashboard if it is installed; returns the paths it needs open."""
+    try:
+        from api.dashboard import mount_dashboard, open_paths
+    except ImportError as exc:
+        log.warning("dashboard not available: %s", exc)
+        return ()
+    mount_dashboard(app)
+    return tuple(open_paths())
+
+
 def create_app(settings: Settings | None = None, *, nursery: Nursery | None = None) -> FastAPI:
     """The nursery REST app.
 
@@ -102,6 +124,7 @@ def create_app(settings: Settings | None = None, *, nursery: Nursery | None = No
         nursery: an existing service object (tests); one is made from ``settings`` else.
     """
     settings = settings or (nursery.settings if nursery else Settings())
+    apply_process_environment(settings)  # before the routes import mujoco
     owned = nursery is None
 
     @contextlib.asynccontextmanager
@@ -136,8 +159,11 @@ def create_app(settings: Settings | None = None, *, nursery: Nursery | None = No
     app.include_router(api)
     app.include_router(health.router)
     _install_error_handlers(app)
+    open_paths = OPEN_PATHS
+    if settings.dashboard:
+        open_paths += _mount_dashboard(app)
     if settings.token:
-        app.add_middleware(BearerAuth, token=settings.token)
+        app.add_middleware(BearerAuth, token=settings.token, open_paths=open_paths)
     return app
 
 

@@ -14,7 +14,7 @@ from db import store
 from robots.body import Body, BodyError, builtin_body_names, load_body, parse_body_yaml
 from robots.mjcf import mjcf_hash
 from service import bodies
-from service.errors import InvalidInput, NotFound
+from service.errors import InvalidInput, NotFound, RenderUnavailable
 
 BODY_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
@@ -129,3 +129,21 @@ def add_body(session: Session, name: str, yaml_text: str) -> dict[str, Any]:
         session, name=name, yaml_text=yaml_text, hinge_count=body.hinge_count, mjcf_sha256=digest
     )
     return describe(ResolvedBody(name=name, body=body, yaml_text=yaml_text, mjcf_sha256=digest))
+
+
+def body_picture(session: Session, name: str, media_dir: Any) -> bytes:
+    """A PNG of the settled body (rendered once, then cached under ``media_dir``).
+
+    Raises:
+        NotFound: no such body.
+        RenderUnavailable: offscreen rendering does not work here.
+    """
+    from service import media
+
+    resolved = resolve_body(session, name)
+    if resolved is None:
+        raise NotFound(f"no body named {name!r}")
+    try:
+        return media.body_picture(media_dir, resolved.body)
+    except Exception as exc:  # noqa: BLE001 - no GL, no EGL, a driver problem
+        raise RenderUnavailable(f"rendering failed: {type(exc).__name__}: {exc}") from None

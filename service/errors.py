@@ -29,3 +29,7 @@ class InvalidInput(ServiceError):
         super().__init__(f"{'.'.join(str(p) for p in loc)}: {msg}")
         self.loc = tuple(loc)
         self.msg = msg
+
+
+class RenderUnavailable(ServiceError):
+    """A picture or animation that cannot be rendered on this server (HTTP 503)."""

@@ -28,10 +28,11 @@ from db import (
     TRIAL_METRICS,
     Database,
     Experiment,
+    Trial,
     store,
 )
 from db.models import utcnow
-from service.errors import Conflict, InvalidInput, NotFound
+from service.errors import Conflict, InvalidInput, NotFound, RenderUnavailable
 from service.grids import TRIALS_MAX
 
 PUBLIC_FIELDS = (
@@ -214,3 +215,31 @@ def extend(db: Database, experiment_id: int, extra_trials: int) -> dict[str, Any
         if not ok:
             raise Conflict(f"experiment {experiment_id} changed state meanwhile; try again")
     return get_experiment(db, experiment_id)
+
+
+def gait(db: Database, experiment_id: int, media_dir: Any) -> bytes:
+    """An animated GIF of the experiment's best trial, replayed without noise from the
+    checkpoint before it (rendered once per best trial, then cached).
+
+    Raises:
+        NotFound: no such experiment.
+        Conflict: no trial yet.
+        RenderUnavailable: offscreen rendering does not work here.
+    """
+    from db import unpack_params
+    from service import media
+    from service.dispatcher import experiment_spec
+
+    with db.session(write=False) as s:
+        exp = _get(s, experiment_id)
+        if exp.best_trial is None:
+            raise Conflict(f"experiment {experiment_id} has no trial yet")
+        trial = s.get(Trial, (experiment_id, exp.best_trial))
+        spec = experiment_spec(exp)
+        params = unpack_params(trial.params)
+        before = exp.checkpoint_before_best
+        best = exp.best_trial
+    try:
+        return media.gait(media_dir, experiment_id, best, spec, params, before)
+    except Exception as exc:  # noqa: BLE001 - no GL, no EGL, a driver problem
+        raise RenderUnavailable(f"rendering failed: {type(exc).__name__}: {exc}") from None

@@ -7,6 +7,8 @@ except the Ray ones, which read Ray's own variables (``RAY_ADDRESS``,
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from pydantic import AliasChoices, Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
@@ -31,6 +33,13 @@ class Settings(BaseSettings):
             writing ``~/.ray/auth_token`` for a loopback-only local cluster).
         ray_usage_stats: Ray's usage statistics (off).
         ray_scheduling: ``SPREAD`` (experiments spread over nodes) or ``DEFAULT``.
+        media_dir: where rendered body pictures and gait animations are cached; unset:
+            ``<database file>.media`` beside a SQLite file, else ``nursery-media`` in
+            the working folder (see :meth:`media_path`).
+        dashboard: serve the browser dashboard at ``/`` (when it is installed).
+        mujoco_gl: MuJoCo's offscreen GL backend for pictures and gaits (``MUJOCO_GL``;
+            ``egl`` by default); it takes effect only if set before ``mujoco`` is
+            imported, which :func:`service.settings.apply_process_environment` does.
     """
 
     model_config = SettingsConfigDict(env_prefix="NURSERY_", extra="ignore", populate_by_name=True)
@@ -60,3 +69,26 @@ class Settings(BaseSettings):
         validation_alias=AliasChoices("RAY_USAGE_STATS_ENABLED", "NURSERY_RAY_USAGE_STATS"),
     )
     ray_scheduling: str = Field(default="SPREAD", pattern="^(SPREAD|DEFAULT)$")
+
+    media_dir: Path | None = None
+    dashboard: bool = True
+    mujoco_gl: str | None = Field(
+        default="egl", validation_alias=AliasChoices("MUJOCO_GL", "NURSERY_MUJOCO_GL")
+    )
+
+    def media_path(self) -> Path:
+        """The folder of the media cache (``media_dir``, or derived from ``db_url``)."""
+        if self.media_dir is not None:
+            return Path(self.media_dir)
+        if self.db_url.startswith("sqlite:///") and ":memory:" not in self.db_url:
+            return Path(self.db_url[len("sqlite:///"):] + ".media")
+        return Path("nursery-media")
+
+
+def apply_process_environment(settings: Settings) -> None:
+    """Writes the variables libraries read at import time into this process's
+    environment (and so its children's): ``MUJOCO_GL``. Call before ``mujoco`` loads."""
+    import os
+
+    if settings.mujoco_gl:
+        os.environ["MUJOCO_GL"] = settings.mujoco_gl

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from fastapi import APIRouter
+from fastapi.responses import Response
 
 from api.deps import NurseryDep
 from api.schemas import BodiesPublic, BodyCreate, BodyPublic
@@ -29,3 +30,15 @@ def create_body(body: BodyCreate, nursery: NurseryDep) -> BodyPublic:
     """Validates a custom body (the error names the offending module) and stores it."""
     with nursery.db.session() as s:
         return BodyPublic(**catalog.add_body(s, body.name, body.yaml))
+
+
+@router.get(
+    "/{name}/picture.png",
+    response_class=Response,
+    responses={200: {"content": {"image/png": {}}}, 503: {"description": "cannot render"}},
+)
+def get_body_picture(name: str, nursery: NurseryDep) -> Response:
+    """A rendered picture of the settled body (cached after the first request)."""
+    with nursery.db.session(write=False) as s:
+        png = catalog.body_picture(s, name, nursery.settings.media_path())
+    return Response(png, media_type="image/png")

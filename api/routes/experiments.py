@@ -83,3 +83,14 @@ def extend(experiment_id: int, body: ExtendRequest, nursery: NurseryDep) -> Expe
     out = experiments.extend(nursery.db, experiment_id, body.trials)
     nursery.wake()
     return ExperimentPublic(**out)
+
+
+@router.get(
+    "/{experiment_id}/gait.gif",
+    response_class=Response,
+    responses={200: {"content": {"image/gif": {}}}, 503: {"description": "cannot render"}},
+)
+def get_gait(experiment_id: int, nursery: NurseryDep) -> Response:
+    """An animation of the best trial so far, replayed without noise (cached)."""
+    gif = experiments.gait(nursery.db, experiment_id, nursery.settings.media_path())
+    return Response(gif, media_type="image/gif")

@@ -76,6 +76,10 @@ def test_small_grid_end_to_end(ray_address, tmp_path):
             assert_equal_to_reference(rows, reference_trials(e))
             assert e["best_fitness"] == max(r["fitness"] for r in rows)
 
+        # the gait of the best trial, rendered once and cached
+        r = c.get(f"/api/v1/experiments/{ids[1]}/gait.gif")
+        assert r.status_code == 200 and r.content[:6] == b"GIF89a", r.text[:300]
+
         # extend a completed experiment: it resumes and its trials equal a longer run's
         eid = ids[3]
         r = c.post(f"/api/v1/experiments/{eid}/extend", json={"trials": 2})

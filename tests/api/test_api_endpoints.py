@@ -309,3 +309,33 @@ def test_analysis_of_a_grid_without_trials(served):
     assert c.get(f"/api/v1/grids/{gid}/figures/curves").status_code == 200
     assert c.get(f"/api/v1/grids/{gid}/report").status_code == 200
     assert c.post(f"/api/v1/grids/{gid}/retest", json={}).status_code == 409
+
+
+def test_body_picture(served):
+    _, c = served
+    r = c.get("/api/v1/bodies/gecko/picture.png")
+    assert r.status_code == 200 and r.content[:4] == b"\x89PNG"
+    assert r.headers["content-type"] == "image/png"
+    assert c.get("/api/v1/bodies/gecko/picture.png").content == r.content  # cached
+    assert c.get("/api/v1/bodies/nobody/picture.png").status_code == 404
+
+
+def test_gait_not_found_and_no_trial_yet(served, grid):
+    _, c = served
+    assert c.get("/api/v1/experiments/999/gait.gif").status_code == 404
+    assert c.get("/api/v1/experiments/abc/gait.gif").status_code == 422
+    queued = grid["experiment_ids"][-1]
+    assert c.get(f"/api/v1/experiments/{queued}/gait.gif").status_code == 409
+
+
+def test_dashboard_page_open_without_token_api_not(tmp_path):
+    n = Nursery(settings_for(tmp_path, dispatch=False, token="s3cret"))
+    app = create_app(nursery=n)
+    with ServerThread(app) as srv, httpx.Client(base_url=srv.url) as c:
+        r = c.get("/")
+        assert r.status_code == 200 and "html" in r.headers["content-type"]
+        assert c.get("/dashboard/static/favicon.svg").status_code == 200
+        assert c.get("/dashboard/x/../../api/v1/grids").status_code in (401, 404)
+        assert c.get("/api/v1/grids").status_code == 401
+        assert c.get("/dashboardX").status_code == 401
+    n.close()

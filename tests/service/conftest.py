@@ -1,4 +1,9 @@
+import os
+
 import pytest
+
+# MuJoCo picks its GL backend when first imported: offscreen EGL for pictures and gaits.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 from tests.service.support import ensure_ray
 
