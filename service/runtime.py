@@ -79,10 +79,19 @@ def cluster_cpus() -> int:
         return 1
 
 
-def _worker_provenance() -> dict[str, Any]:
+def _worker_provenance(spec: Any) -> dict[str, Any]:
+    """What the worker itself reports: its environment and ``workers.experiment.describe``
+    (body facts, the MJCF hash it built, package versions)."""
     from service.provenance import environment
 
-    return {"worker": environment()}
+    out: dict[str, Any] = {"worker": environment()}
+    try:
+        from workers.experiment import describe
+
+        out["worker"]["experiment"] = describe(spec)
+    except Exception as exc:  # noqa: BLE001 - provenance must not stop an experiment
+        out["worker"]["experiment"] = {"error": f"{type(exc).__name__}: {exc}"}
+    return out
 
 
 @ray.remote(num_cpus=1, num_returns="streaming", max_retries=0)
@@ -98,13 +107,13 @@ def experiment_stream(
     from workers.experiment import run_experiment
     from workers.spec import ExperimentSpec
 
+    es = ExperimentSpec.from_dict(dict(spec)).validate()
     yield {
         "kind": "start",
         "node": ray.get_runtime_context().get_node_id(),
         "pid": os.getpid(),
-        "provenance": _worker_provenance(),
+        "provenance": _worker_provenance(es),
     }
-    es = ExperimentSpec.from_dict(dict(spec)).validate()
     for rec in run_experiment(es, history=list(history), checkpoint=checkpoint):
         d = rec.to_dict()
         d["kind"] = "trial"

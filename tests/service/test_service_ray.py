@@ -32,6 +32,8 @@ def test_real_experiments_complete_equal_to_in_process_run(ray_address, tmp_path
             assert_equal_to_reference(rows, reference_trials(e))
             prov = e["provenance"]
             assert prov["worker"]["versions"]["torch"] and prov["nodes"]
+            # the worker built the same robot the service hashed at creation
+            assert prov["worker"]["experiment"]["mjcf_sha256"] == prov["mjcf_sha256"]
             assert e["worker_node"] in prov["nodes"]
     finally:
         n.close()
