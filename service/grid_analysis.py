@@ -103,9 +103,14 @@ def run_retest(
     *,
     noise_sigma: float = DEFAULT_NOISE_SIGMA,
     noise_seed: int = 0,
+    controllers: list[str] | None = None,
 ) -> list[dict[str, Any]]:
     """Replays the best trial of every completed experiment of a grid with servo-command
     noise, on the workers (in parallel), and stores the results.
+
+    Args:
+        controllers: replay only these controllers' experiments (default: all). The
+            thesis retested open loop against the better IMC.
 
     Returns:
         The stored retest rows of this ``noise_sigma``.
@@ -121,10 +126,16 @@ def run_retest(
     from service.runtime import init_ray, replay_task
 
     if not 0 <= noise_sigma <= 1:
-        raise InvalidInput(("body", "noise_sigma"), f"must be 0..1, got {noise_sigma}")
+        raise InvalidInput(("body", "sigma"), f"must be 0..1, got {noise_sigma}")
     jobs = []
     with db.session(write=False) as s:
-        _grid_or_404(s, grid_id)
+        grid = _grid_or_404(s, grid_id)
+        if controllers is not None:
+            known = list(grid.spec.get("controllers", []))
+            unknown = sorted(set(controllers) - set(known))
+            if unknown:
+                raise InvalidInput(("body", "controllers"),
+                                   f"{unknown} not among this grid's controllers {known}")
         exps = list(
             s.scalars(
                 select(Experiment).where(
@@ -135,6 +146,8 @@ def run_retest(
             )
         )
         for e in exps:
+            if controllers is not None and e.controller not in controllers:
+                continue
             t = s.get(Trial, (e.id, e.best_trial))
             jobs.append((e, t, experiment_spec(e), e.checkpoint_before_best))
     if not jobs:
@@ -204,15 +217,19 @@ def figure(db: Database, grid_id: int, name: str, fmt: str = "png") -> bytes:
     return render_figure(name, result, fmt)
 
 
-def report(db: Database, grid_id: int, fmt: str = "markdown", base_url: str = "") -> str:
+def report(db: Database, grid_id: int, fmt: str = "markdown", base_url: str = "",
+           relative_figures: bool = False) -> str:
+    """The grid's report; figures link to the API, or to ``curves.png`` etc. beside the
+    report file (``relative_figures``, what ``nursery reproduce`` writes)."""
     from service.analysis.report import report_html, report_markdown
 
     with db.session(write=False) as s:
         title = f"Grid {grid_id}: {_grid_or_404(s, grid_id).name}"
-    figs = {
-        n: f"{base_url}/api/v1/grids/{grid_id}/figures/{n}?format=png"
-        for n in ("curves", "end_values", "retest")
-    }
+    names = ("curves", "end_values", "retest")
+    if relative_figures:
+        figs = {n: f"{n}.png" for n in names}
+    else:
+        figs = {n: f"{base_url}/api/v1/grids/{grid_id}/figures/{n}.png" for n in names}
     args = (stats(db, grid_id), retest(db, grid_id), figs)
     kw = {"curves": curves(db, grid_id), "title": title}
     return report_html(*args, **kw) if fmt == "html" else report_markdown(*args, **kw)

@@ -7,7 +7,7 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import HTMLResponse, PlainTextResponse, Response
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AliasChoices, BaseModel, ConfigDict, Field
 
 from api.deps import NurseryDep
 from service import grid_analysis
@@ -16,9 +16,14 @@ router = APIRouter(prefix="/grids", tags=["analysis"])
 
 
 class RetestCreate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    """``sigma``: std of the noise on the normalised servo command (the thesis: 0.05);
+    ``controllers``: which experiments to replay (default: all)."""
 
-    noise_sigma: float = Field(default=grid_analysis.DEFAULT_NOISE_SIGMA, ge=0, le=1)
+    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+    sigma: float = Field(default=grid_analysis.DEFAULT_NOISE_SIGMA, ge=0, le=1,
+                         validation_alias=AliasChoices("sigma", "noise_sigma"))
+    controllers: list[str] | None = Field(default=None, min_length=1, max_length=10)
     noise_seed: int = Field(default=0, ge=0, le=2**31 - 1)
 
 
@@ -44,7 +49,7 @@ def post_retest(
     body = body or RetestCreate()
     rows = grid_analysis.run_retest(
         nursery.db, nursery.settings, grid_id,
-        noise_sigma=body.noise_sigma, noise_seed=body.noise_seed,
+        noise_sigma=body.sigma, noise_seed=body.noise_seed, controllers=body.controllers,
     )
     return {"data": rows, "count": len(rows)}
 
@@ -62,6 +67,17 @@ def get_retest(
         "count": len(rows),
         "analysis": grid_analysis.retest(nursery.db, grid_id, noise_sigma).to_dict(),
     }
+
+
+@router.get("/{grid_id}/figures/{name}.{ext}")
+def get_figure_file(
+    grid_id: int,
+    name: Literal["curves", "end_values", "retest"],
+    ext: Literal["png", "svg"],
+    nursery: NurseryDep,
+) -> Response:
+    """The thesis' Figures 9-11 as files: ``curves.png``, ``end_values.svg``, ..."""
+    return get_figure(grid_id, name, nursery, ext)
 
 
 @router.get("/{grid_id}/figures/{name}")
@@ -82,9 +98,13 @@ def get_report(
     request: Request,
     nursery: NurseryDep,
     format: Literal["markdown", "html"] = "markdown",  # noqa: A002
+    figures: Literal["api", "relative"] = "api",
 ) -> Response:
+    """Markdown or HTML with the thesis' Tables 4 and 5 and the figures (linked to this
+    API, or ``figures=relative``: to ``curves.png`` etc. in the report's folder)."""
     base = str(request.base_url).rstrip("/")
-    text = grid_analysis.report(nursery.db, grid_id, format, base_url=base)
+    text = grid_analysis.report(nursery.db, grid_id, format, base_url=base,
+                                relative_figures=figures == "relative")
     if format == "html":
         return HTMLResponse(text)
     return PlainTextResponse(text, media_type="text/markdown")

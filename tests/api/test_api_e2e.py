@@ -102,6 +102,22 @@ def test_small_grid_end_to_end(ray_address, tmp_path):
         assert r.status_code == 200 and r.json()["count"] == 4
         got = c.get(f"/api/v1/grids/{gid}/retest?noise_sigma=0.05").json()
         assert got["count"] == 4 and "analysis" in got
+        # the request shape: sigma and a choice of controllers
+        r = c.post(f"/api/v1/grids/{gid}/retest",
+                   json={"sigma": 0.1, "controllers": ["open_loop"]})
+        assert r.status_code == 200, r.text
+        assert r.json()["count"] == 2
+        assert {row["controller"] for row in r.json()["data"]} == {"open_loop"}
+        r = c.post(f"/api/v1/grids/{gid}/retest", json={"sigma": 0.1, "controllers": ["pid"]})
+        assert r.status_code == 422 and "pid" in r.text
+        # figures as files and the report that embeds them beside itself
+        for name in ("curves", "end_values", "retest"):
+            png = c.get(f"/api/v1/grids/{gid}/figures/{name}.png")
+            assert png.status_code == 200 and png.content[:4] == b"\x89PNG"
+            svg = c.get(f"/api/v1/grids/{gid}/figures/{name}.svg")
+            assert svg.headers["content-type"].startswith("image/svg+xml")
+        md = c.get(f"/api/v1/grids/{gid}/report", params={"figures": "relative"}).text
+        assert "(curves.png)" in md and "/api/v1/" not in md
         curves = c.get(f"/api/v1/grids/{gid}/curves").json()
         assert curves["partial"] is False
     n.close()
