@@ -27,8 +27,8 @@ class ProgressBar:
         left = elapsed / done * (self.total - done) if done else 0.0
         filled = int(self.width * done / self.total)
         bar = "#" * filled + "-" * (self.width - filled)
-        best_text = "-" if best is None else f"{best:.3f} m^2"
-        line = (f"{label}trial {done}/{self.total} [{bar}] best {best_text} "
+        best_text = "" if best is None else f"best {best:.3f} m^2 "
+        line = (f"{label}trial {done}/{self.total} [{bar}] {best_text}"
                 f"elapsed {format_seconds(elapsed)} left {format_seconds(left)}")
         if self.tty:
             self.stream.write("\r" + line + " " * 4)
