@@ -251,9 +251,30 @@ def test_curves_and_stats(served, grid):
     assert body["partial"] is True and body["curves"]
     assert c.get("/api/v1/grids/999/curves").status_code == 404
     assert c.get(f"/api/v1/grids/{grid['id']}/curves?kind=worst").status_code == 422
-    assert c.get(f"/api/v1/grids/{grid['id']}/stats").status_code == 200
+    stats = c.get(f"/api/v1/grids/{grid['id']}/stats")
+    assert stats.status_code == 200 and stats.json()["partial"] is True
     assert c.get("/api/v1/grids/999/stats").status_code == 404
     assert c.get(f"/api/v1/grids/{grid['id']}/stats?complete_only=maybe").status_code == 422
+
+
+def test_a_group_of_one_run_is_not_enough_data(tmp_path):
+    n = Nursery(settings_for(tmp_path, dispatch=False))
+    app = create_app(nursery=n)
+    with ServerThread(app) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
+        r = c.post("/api/v1/grids", json={**GRID, "bodies": ["gecko"], "runs": 1})
+        for eid in r.json()["experiment_ids"]:
+            complete(n, eid)
+        gid = r.json()["id"]
+        stats = c.get(f"/api/v1/grids/{gid}/stats")
+        assert stats.status_code == 200 and stats.json()["partial"] is False
+        (pair,) = stats.json()["per_body"]
+        assert pair["t_test"]["status"] == "not enough data"
+        assert pair["cohens_d"]["status"] == "not enough data"
+        assert "NaN" not in stats.text
+        curves = c.get(f"/api/v1/grids/{gid}/curves").json()["curves"]
+        assert all(note == "not enough data" for cur in curves for note in cur["notes"])
+        assert c.get(f"/api/v1/grids/{gid}/figures/end_values.png").status_code == 200
+    n.close()
 
 
 def test_figures_and_report(served, grid):
