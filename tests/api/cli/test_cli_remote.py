@@ -129,3 +129,17 @@ def test_a_json_grid_file_is_accepted(service, tmp_path: Path, capsys) -> None:
     path.write_text(json.dumps(grid))
     code, out, _ = run_cli(capsys, "submit", str(path), "--url", service.url)
     assert code == 0 and "1 experiments queued" in out
+
+
+def test_the_token_comes_from_nursery_token(tmp_path: Path, monkeypatch, capsys) -> None:
+    from api.app import create_app
+
+    app = create_app(settings_for(tmp_path, dispatch=False, token="s3cret"))
+    with ServerThread(app) as server:
+        monkeypatch.delenv("NURSERY_TOKEN", raising=False)
+        code, _, err = run_cli(capsys, "status", "--url", server.url)
+        assert code == 1 and "HTTP 401" in err
+        monkeypatch.setenv("NURSERY_TOKEN", "s3cret")
+        monkeypatch.setenv("NURSERY_URL", server.url)
+        code, out, _ = run_cli(capsys, "status")
+        assert code == 0 and "no grids yet" in out
