@@ -201,6 +201,12 @@ def test_body_pages(tab, service):
         assert "picture not available" in fig.inner_text()
     else:
         assert fig.locator("img").get_attribute("alt") == "rendered spider body"
+    # the gait of the body's best finished experiment
+    page.wait_for_function(PICTURE_SETTLED, arg="#body-gait", timeout=120_000)
+    assert "experiment #" in page.locator("#body-gait").inner_text()
+    gait = page.locator("#body-gait figure.media")
+    if "missing" not in gait.get_attribute("class"):
+        assert gait.locator("img").get_attribute("alt").startswith("gait of experiment ")
     tab.shot("body")
     tab.assert_clean()
 

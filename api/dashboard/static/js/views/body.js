@@ -35,7 +35,8 @@ export function bodyView(root, name) {
   const card = section(name, "body");
   const pic = section("Picture", "body-picture");
   const exps = section("Experiments with this body", "body-experiments");
-  root.append(h("div", { class: "two" }, card.el, pic.el), exps.el);
+  const gait = section("Best gait of a finished experiment", "body-gait");
+  root.append(h("div", { class: "two" }, card.el, pic.el), gait.el, exps.el);
   const path = `/bodies/${encodeURIComponent(name)}`;
   (async () => {
     let b;
@@ -44,6 +45,7 @@ export function bodyView(root, name) {
     } catch (err) {
       fill(card.body, failure(err, `body ${name}`));
       fill(pic.body, note("–"));
+      fill(gait.body, note("–"));
       fill(exps.body, note("–"));
       return;
     }
@@ -52,6 +54,16 @@ export function bodyView(root, name) {
     try {
       const page = await api("/experiments?limit=10000");
       const mine = page.data.filter((e) => e.body === name);
+      // The gait of the body's best finished experiment, rendered on demand and cached.
+      const done = mine.filter((e) => e.state === "completed" && e.best_trial !== null);
+      const best = done.reduce((a, e) => (a === null || e.best_fitness > a.best_fitness ? e : a), null);
+      if (best === null) fill(gait.body, note("shown once an experiment with this body has finished"));
+      else
+        fill(
+          gait.body,
+          h("p", {}, link(`#/experiments/${best.id}`, `experiment #${best.id}`), ` (${controllerLabel(best.controller)}, trial ${best.best_trial}, fitness ${num(best.best_fitness)} m²)`),
+          picture("/experiments/{}/gait.gif", `/experiments/${best.id}/gait.gif`, `gait of experiment ${best.id}`, "rendering the gait…"),
+        );
       fill(
         exps.body,
         mine.length
@@ -73,6 +85,7 @@ export function bodyView(root, name) {
       );
     } catch (err) {
       fill(exps.body, failure(err, "experiments"));
+      fill(gait.body, note("–"));
     }
   })();
   return null;
