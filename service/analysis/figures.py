@@ -31,7 +31,7 @@ from .rows import RETEST_METRICS, body_sort_key, condition_sort_key
 
 FigureFormat = Literal["png", "svg"]
 FIGURE_NAMES = ("curves", "end_values", "retest")
-METRIC_LABELS = {"fitness": "fitness", "d_dir": "$D_{dir}$", "d_dev": "$D_{dev}$"}
+METRIC_LABELS = {"fitness": "fitness (m²)", "d_dir": "$D_{dir}$ (m)", "d_dev": "$D_{dev}$ (m)"}
 
 
 def _render(fig: Figure, fmt: FigureFormat) -> bytes:
@@ -96,7 +96,7 @@ def curves_figure(curves: CurvesResult, fmt: FigureFormat = "png") -> bytes:
     for body, ax in panels.items():
         ax.set_title(body)
         ax.set_xlabel("trial")
-        ax.set_ylabel("fitness")
+        ax.set_ylabel("fitness (m²)")
         if body in thin:
             ax.text(
                 0.02,
@@ -183,7 +183,7 @@ def end_values_figure(stats: EndValueStats, fmt: FigureFormat = "png") -> bytes:
             ax.text((pos[ka] + pos[kb]) / 2, base + step / 2, t.stars, ha="center", va="bottom")
             level[comp.body] = base + step
     ax.set_xticks(range(len(bodies)), bodies)
-    ax.set_ylabel("end fitness (mean +- SD)")
+    ax.set_ylabel("end fitness, m² (mean ± SD)")
     ax.set_title(title)
     ax.legend(frameon=False, fontsize=8)
     notes = [g for g in stats.groups if g.summary.n < 2]
