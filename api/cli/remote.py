@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+import datetime as dt
 import json
 import sys
 import time
@@ -150,6 +151,16 @@ def _experiment_line(e: dict[str, Any]) -> str:
             f" {e['trials_done']}/{e['trials_total']} best {best}{reason}")
 
 
+def rate_since_created(g: dict[str, Any], now: dt.datetime | None = None) -> float | None:
+    """Trials per second since the grid was created: a snapshot's estimate of the rate
+    (``--watch`` measures it instead)."""
+    created = dt.datetime.fromisoformat(g["created_at"])
+    if created.tzinfo is None:
+        created = created.replace(tzinfo=dt.UTC)
+    elapsed = ((now or dt.datetime.now(dt.UTC)) - created).total_seconds()
+    return g["trials_done"] / elapsed if g["trials_done"] and elapsed > 0 else None
+
+
 def _print_status(client: Client, grid: int | None, rates: dict[int, float] | None = None) -> bool:
     """Prints the status; True while something is queued or running."""
     rates = rates or {}
@@ -158,10 +169,10 @@ def _print_status(client: Client, grid: int | None, rates: dict[int, float] | No
         if not grids:
             print("no grids yet: nursery submit GRID.yaml")
         for g in grids:
-            print(_grid_line(g, rates.get(g["id"])))
+            print(_grid_line(g, rates.get(g["id"]) or rate_since_created(g)))
         return any(g["states"]["queued"] or g["states"]["running"] for g in grids)
     g = client.get(f"{API}/grids/{grid}")
-    print(_grid_line(g, rates.get(g["id"])))
+    print(_grid_line(g, rates.get(g["id"]) or rate_since_created(g)))
     for e in client.get(f"{API}/experiments", grid_id=grid)["data"]:
         print(_experiment_line(e))
     return bool(g["states"]["queued"] or g["states"]["running"])
