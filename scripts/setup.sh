@@ -8,7 +8,10 @@ PY=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
+# This machine's pip configuration names local package folders that may be absent; pip
+# warns about each one. Those lines are dropped, everything else pip says is kept.
+quiet_pip() { .venv/bin/pip "$@" 2> >(grep -v "^WARNING: Location '" >&2); }
 if ! .venv/bin/python -c "import torch" >/dev/null 2>&1; then
-  .venv/bin/pip install --quiet torch==2.13.0
+  quiet_pip install --quiet torch==2.13.0
 fi
-.venv/bin/pip install --quiet -e ".[dev]"
+quiet_pip install --quiet -e ".[dev]"
