@@ -212,13 +212,22 @@ def record_worker(
     return True
 
 
+def _owned_run(experiment_id: int, token: str):
+    """The row of a running experiment as launched with ``token`` (stale launches miss)."""
+    return (
+        Experiment.id == experiment_id,
+        Experiment.run_token == token,
+        Experiment.state == RUNNING,
+    )
+
+
 def finish_stream(session: Session, experiment_id: int, token: str) -> str | None:
     """A launch's stream ended normally: ``completed``, or back to ``queued`` if extended.
 
     Returns the new state, or None if the launch was stale.
     """
     exp_done = select(Experiment.trials_done, Experiment.trials_total).where(
-        Experiment.id == experiment_id, Experiment.run_token == token, Experiment.state == RUNNING
+        *_owned_run(experiment_id, token)
     )
     row = session.execute(exp_done).first()
     if row is None:
@@ -233,11 +242,7 @@ def finish_stream(session: Session, experiment_id: int, token: str) -> str | Non
         new = QUEUED
     res = session.execute(
         update(Experiment)
-        .where(
-            Experiment.id == experiment_id,
-            Experiment.run_token == token,
-            Experiment.state == RUNNING,
-        )
+        .where(*_owned_run(experiment_id, token))
         .values(state=new, run_token=None, **values)
         .execution_options(synchronize_session=False)
     )
@@ -252,11 +257,7 @@ def fail_or_retry(
     Returns the new state, or None if the launch was stale (cancelled meanwhile).
     """
     exp = session.execute(
-        select(Experiment.failures).where(
-            Experiment.id == experiment_id,
-            Experiment.run_token == token,
-            Experiment.state == RUNNING,
-        )
+        select(Experiment.failures).where(*_owned_run(experiment_id, token))
     ).first()
     if exp is None:
         return None
@@ -268,11 +269,7 @@ def fail_or_retry(
         new, values = FAILED, {"finished_at": now, "reason": reason}
     res = session.execute(
         update(Experiment)
-        .where(
-            Experiment.id == experiment_id,
-            Experiment.run_token == token,
-            Experiment.state == RUNNING,
-        )
+        .where(*_owned_run(experiment_id, token))
         .values(state=new, run_token=None, failures=failures, **values)
         .execution_options(synchronize_session=False)
     )

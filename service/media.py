@@ -15,7 +15,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from service.bodies import Body, body_from, render_body_png
+import numpy as np
+
+from service.bodies import Body, render_body_png
 from workers.spec import ExperimentSpec
 
 GAIT_FRAMES = 120
@@ -69,7 +71,8 @@ def render_gait(spec: dict[str, Any], params: list[float], checkpoint_before: by
     ctx.sim.reset()
     with FrameRecorder(ctx.sim, every=every, width=width, height=height) as rec:
         rec.capture()
-        ctx.run_trial(_array(params), 0.0, 0, on_step=lambda _sim: rec.capture())
+        params_array = np.asarray(params, dtype=np.float64)
+        ctx.run_trial(params_array, 0.0, 0, on_step=lambda _sim: rec.capture())
     return gif_bytes(rec.frames, fps=GAIT_FPS)
 
 
@@ -81,12 +84,3 @@ def gait(media_dir: Path, experiment_id: int, trial: int, spec: dict[str, Any],
     return cached(media_dir, key, ".gif",
                   lambda: render_gait(spec, params, checkpoint_before, width, height))
 
-
-def resolve_body(name: str, yaml_text: str | None) -> Body:
-    return body_from(name, yaml_text)
-
-
-def _array(values: list[float]):
-    import numpy as np
-
-    return np.asarray(values, dtype=np.float64)

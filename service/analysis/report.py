@@ -321,22 +321,18 @@ def report_markdown(
     "retest", or any other, listed at the end) to the relative path or URL to embed."""
     figures = dict(figures or {})
     lines = [f"# {title}", ""]
-    if curves is not None:
-        lines += _curves_section(curves, figures)
-    elif "curves" in figures:
-        lines += ["## Learning curves", ""]
-        _figure(lines, figures, "curves", "Learning curves")
-    if stats is not None:
-        lines += _end_values_section(stats, figures)
-    elif "end_values" in figures:
-        lines += ["## End values", ""]
-        _figure(lines, figures, "end_values", "End values")
-    if retest is not None:
-        lines += _retest_section(retest, figures)
-    elif "retest" in figures:
-        lines += ["## Noise retest", ""]
-        _figure(lines, figures, "retest", "Noise retest")
-    others = [k for k in figures if k not in ("curves", "end_values", "retest")]
+    sections = (
+        ("curves", "Learning curves", curves, _curves_section),
+        ("end_values", "End values", stats, _end_values_section),
+        ("retest", "Noise retest", retest, _retest_section),
+    )
+    for name, heading, result, section in sections:
+        if result is not None:
+            lines += section(result, figures)
+        elif name in figures:
+            lines += [f"## {heading}", ""]
+            _figure(lines, figures, name, heading)
+    others = [k for k in figures if k not in {name for name, *_ in sections}]
     if others:
         lines += ["## Other figures", ""]
         for name in others:
