@@ -27,6 +27,12 @@ class GridCreate(BaseModel):
     learner_options: dict[str, Any] = Field(default_factory=dict)
     controller_options: dict[str, Any] = Field(default_factory=dict)
     target_direction: float = Field(default=0.0, allow_inf_nan=False)
+    servo: Literal["position", "revolve"] = Field(
+        default="position",
+        description="servo model: position (kp 3, the default) or revolve (velocity "
+                    "P (target - angle), the thesis' simulator)")
+    servo_options: dict[str, Any] = Field(
+        default_factory=dict, description="position: {kp}; revolve: {p} (default 1.0)")
 
 
 class GridCreated(BaseModel):
@@ -55,6 +61,8 @@ class GridPublic(BaseModel):
     learner_options: dict[str, Any]
     controller_options: dict[str, Any]
     target_direction: float = 0.0
+    servo: str = "position"
+    servo_options: dict[str, Any] = Field(default_factory=dict)
     created_at: dt.datetime
     experiments: int
     states: StateCounts
@@ -86,6 +94,8 @@ class ExperimentPublic(BaseModel):
     best_trial: int | None
     learner_options: dict[str, Any]
     controller_options: dict[str, Any]
+    servo: str | None = "position"
+    servo_options: dict[str, Any] | None = None
     launches: int
     failures: int
     worker_node: str | None

@@ -133,6 +133,10 @@ class Experiment(Base):
     target_direction: Mapped[float] = mapped_column(Float, default=0.0)
     learner_options: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     controller_options: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    #: The servo model (``position`` | ``revolve``) and its options; NULL = position.
+    servo: Mapped[str | None] = mapped_column(String(40), nullable=True, default="position")
+    servo_options: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True,
+                                                                 default=dict)
 
     state: Mapped[str] = mapped_column(String(16), default=QUEUED)
     reason: Mapped[str | None] = mapped_column(Text, nullable=True)
@@ -185,7 +189,12 @@ class Trial(Base):
 
 
 class Retest(Base):
-    """A replay of an experiment's best trial under servo-command noise."""
+    """One repeat of a replay of an experiment's best trial under servo-command noise.
+
+    A retest at one ``noise_sigma`` stores one row per (experiment, ``repeat``); each
+    repeat has its own noise stream (``noise_seed``). ``repeat`` is null in rows written
+    before repeats existed: those were the one replay, i.e. repeat 0.
+    """
 
     __tablename__ = "retests"
     __table_args__ = (Index("ix_retests_experiment", "experiment_id"),)
@@ -195,6 +204,7 @@ class Retest(Base):
     trial_number: Mapped[int] = mapped_column(Integer)
     noise_sigma: Mapped[float] = mapped_column(Float)
     noise_seed: Mapped[int] = mapped_column(Integer)
+    repeat: Mapped[int | None] = mapped_column(Integer, nullable=True)
     fitness: Mapped[float] = mapped_column(Float)
     d_dir: Mapped[float | None] = mapped_column(Float, nullable=True)
     d_dev: Mapped[float | None] = mapped_column(Float, nullable=True)

@@ -12,7 +12,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from sqlalchemy import and_, bindparam, func, select, update
+from sqlalchemy import and_, bindparam, delete, func, select, update
 from sqlalchemy.orm import Session
 
 from db.models import (
@@ -465,15 +465,22 @@ def trial_numbers(session: Session, experiment_id: int) -> list[int]:
     )
 
 
-def grid_fitness_rows(session: Session, grid_id: int) -> list[tuple[int, int, float | None]]:
-    """``(experiment_id, number, fitness)`` of every trial of a grid, ordered.
+def grid_fitness_rows(
+    session: Session, grid_id: int, *, tracking_error: bool = False
+) -> list[tuple[Any, ...]]:
+    """``(experiment_id, number, fitness)`` of every trial of a grid, ordered, with the
+    trial's ``tracking_error`` as a fourth value when asked for.
 
-    Served from the covering index ``ix_trials_curve``; the input of learning curves.
+    Without it the query is served from the covering index ``ix_trials_curve`` (the
+    input of learning curves); with it each row is also read from the table.
     """
+    columns = [Trial.experiment_id, Trial.number, Trial.fitness]
+    if tracking_error:
+        columns.append(Trial.tracking_error)
     # An IN over the grid's experiment ids lets SQLite walk the covering index in order
     # (no temporary B-tree for the ORDER BY, as a JOIN needs).
     q = (
-        select(Trial.experiment_id, Trial.number, Trial.fitness)
+        select(*columns)
         .where(
             Trial.experiment_id.in_(select(Experiment.id).where(Experiment.grid_id == grid_id))
         )
@@ -524,6 +531,10 @@ def list_custom_bodies(session: Session) -> list[CustomBody]:
 
 # ------------------------------------------------------------------------- retests
 
+#: Stored sigmas this close are one sigma: they are floats that came through JSON, and a
+#: retest is asked for again by the number it was shown as.
+SIGMA_TOLERANCE = 1e-12
+
 
 def add_retest(session: Session, **values: Any) -> Retest:
     r = Retest(**values)
@@ -532,10 +543,71 @@ def add_retest(session: Session, **values: Any) -> Retest:
     return r
 
 
+def _near(sigma: float) -> Any:
+    return Retest.noise_sigma.between(sigma - SIGMA_TOLERANCE, sigma + SIGMA_TOLERANCE)
+
+
+def _of_grid(q: Any, grid_id: int) -> Any:
+    return q.join(Experiment, Experiment.id == Retest.experiment_id).where(
+        Experiment.grid_id == grid_id
+    )
+
+
 def list_retests(
-    session: Session, *, experiment_ids: Iterable[int] | None = None
+    session: Session,
+    *,
+    experiment_ids: Iterable[int] | None = None,
+    grid_id: int | None = None,
+    sigma: float | None = None,
 ) -> list[Retest]:
-    q = select(Retest).order_by(Retest.experiment_id, Retest.id)
+    """Retest rows by experiment and repeat (a row from before repeats counts as 0);
+    ``sigma`` keeps those within :data:`SIGMA_TOLERANCE` of it."""
+    q = select(Retest).order_by(
+        Retest.experiment_id, func.coalesce(Retest.repeat, 0), Retest.id
+    )
     if experiment_ids is not None:
         q = q.where(Retest.experiment_id.in_(list(experiment_ids)))
+    if grid_id is not None:
+        q = _of_grid(q, grid_id)
+    if sigma is not None:
+        q = q.where(_near(sigma))
     return list(session.scalars(q))
+
+
+def retest_sigmas(session: Session, grid_id: int) -> list[float]:
+    """The distinct noise sigmas a grid's retests used, ascending (near ones merged)."""
+    q = _of_grid(select(Retest.noise_sigma).distinct(), grid_id).order_by(Retest.noise_sigma)
+    out: list[float] = []
+    for value in session.scalars(q):
+        if not out or value - out[-1] > SIGMA_TOLERANCE:
+            out.append(float(value))
+    return out
+
+
+def newest_retest_sigma(session: Session, grid_id: int) -> float | None:
+    """The sigma of the grid's most recently stored retest row: the one a reader who
+    names no sigma most likely wants to see."""
+    q = _of_grid(select(Retest.noise_sigma), grid_id).order_by(
+        Retest.created_at.desc(), Retest.id.desc()
+    )
+    value = session.scalars(q.limit(1)).first()
+    return None if value is None else float(value)
+
+
+def replace_retests(
+    session: Session,
+    *,
+    experiment_ids: Iterable[int],
+    sigma: float,
+    rows: Iterable[Mapping[str, Any]],
+) -> int:
+    """Deletes these experiments' retests at ``sigma`` (every repeat) and adds ``rows``,
+    in the caller's transaction: a retest run again replaces the old one whole, so a
+    sigma never mixes repeats of two runs. Returns how many rows were added."""
+    ids = list(experiment_ids)
+    if ids:
+        session.execute(delete(Retest).where(Retest.experiment_id.in_(ids), _near(sigma)))
+    added = [Retest(**r) for r in rows]
+    session.add_all(added)
+    session.flush()
+    return len(added)

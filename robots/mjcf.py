@@ -6,10 +6,23 @@ bodies, the frame fixed to the parent and the arm, joined at the module's centre
 joint about the module's local y axis; a hinge turned 90 degrees therefore swings about
 a vertical axis, one at 0 lifts its child.
 
-The servo: a position actuator (kp, force limit) plus damping and armature on the joint.
-At full torque the damping alone caps the speed at force_limit / damping, which with the
-defaults is the servo's 5.24 rad/s no-load speed. Damping lives on the joint, not as the
-actuator's kv, because MuJoCo clips an actuator's kv term together with its force.
+Two servo models (``ServoParams.model``), an experimental factor:
+
+* ``position`` (the default): a position actuator (kp, force limit) plus damping and
+  armature on the joint. At full torque the damping alone caps the speed at
+  force_limit / damping, which with the defaults is the servo's 5.24 rad/s no-load
+  speed. Damping lives on the joint, not as the actuator's kv, because MuJoCo clips an
+  actuator's kv term together with its force.
+* ``revolve``: the servo of the thesis' simulator, a velocity servo. At every control
+  update the commanded joint velocity is ``P (target - phi)`` (clipped to the no-load
+  speed) and is held until the next update. MuJoCo's ``intvelocity`` actuator follows
+  it: its set point starts at the joint's angle at the update (written by
+  :class:`robots.sim.Simulation`, once per control period: still no Python per physics
+  step) and moves at the commanded speed; a stiff follower (kp 20) with the position
+  servo's joint damping and torque limit tracks the set point. A plain velocity
+  actuator cannot be used: at the 5 ms timestep a loop stiff enough to reach the stall
+  torque chatters between +-0.92 N*m once its force is clipped (the clipped force is
+  not integrated implicitly).
 """
 
 from __future__ import annotations
@@ -33,15 +46,63 @@ _SPAWN_CLEARANCE = 0.002
 """Gap below the core at spawn, m: the body drops this far and settles."""
 
 
+SERVO_MODELS = ("position", "revolve")
+REVOLVE_FOLLOWER_KP = 20.0
+"""kp of the revolve servo's set-point follower, N*m/rad: stiff enough that the joint
+moves at the commanded speed (lag 0.009 s x speed; the simulator it emulates enforces
+the speed as a constraint), soft enough to stay stable at the 5 ms timestep."""
+SERVO_OPTION_KEYS = {"position": ("kp",), "revolve": ("p",)}
+"""The options a user may set per servo model (``servo_options`` of an experiment)."""
+
+
 @dataclass(frozen=True)
 class ServoParams:
-    """The servo model; the defaults give the thesis' 0.92 N*m and 5.24 rad/s."""
+    """The servo model; the defaults give the thesis' 0.92 N*m and 5.24 rad/s.
 
+    Attributes:
+        model: ``"position"`` or ``"revolve"`` (see the module docstring).
+        kp: position servo gain, N*m/rad.
+        force_limit: stall torque, N*m (both models).
+        damping: joint damping, N*m*s/rad (caps the speed at full torque).
+        armature: rotor inertia added to the joint, kg*m^2.
+        joint_range: +- this many radians.
+        velocity_gain: the revolve servo's P, 1/s: commanded speed per radian of error.
+        max_speed: the no-load speed, rad/s; the revolve servo's command is clipped to it.
+    """
+
+    model: str = "position"
     kp: float = 3.0
     force_limit: float = HINGE_STALL_TORQUE
     damping: float = HINGE_STALL_TORQUE / HINGE_MAX_SPEED
     armature: float = 0.001
     joint_range: float = HINGE_RANGE
+    velocity_gain: float = 1.0
+    max_speed: float = HINGE_MAX_SPEED
+
+    @classmethod
+    def from_options(cls, model: str, options: dict | None = None) -> ServoParams:
+        """The servo an experiment names: ``model`` and its ``servo_options``.
+
+        Raises:
+            ValueError: an unknown model, an option the model does not have, or a
+                gain that is not a positive finite number.
+        """
+        if model not in SERVO_MODELS:
+            raise ValueError(f"servo must be one of {SERVO_MODELS}, got {model!r}")
+        options = dict(options or {})
+        known = SERVO_OPTION_KEYS[model]
+        bad = sorted(set(options) - set(known))
+        if bad:
+            raise ValueError(
+                f"unknown servo_options {bad} for servo {model!r}; known: {list(known)}")
+        for key, value in options.items():
+            if (not isinstance(value, int | float) or isinstance(value, bool)
+                    or not math.isfinite(value) or value <= 0):
+                raise ValueError(f"servo_options.{key} must be a positive number, got {value!r}")
+        if model == "position":
+            return cls(model=model, kp=float(options.get("kp", cls.kp)))
+        return cls(model=model, kp=REVOLVE_FOLLOWER_KP,
+                   velocity_gain=float(options.get("p", cls.velocity_gain)))
 
 
 @dataclass(frozen=True)
@@ -123,13 +184,7 @@ def build_mjcf(body: Body, params: PhysicsParams | None = None) -> str:
         lines.append(f"{ind}</body>")
 
     emit(body.modules[0], 2)
-    actuators = [
-        f'    <position name="servo{h.index}" joint="{hinge_joint_name(h.index)}" '
-        f'kp="{servo.kp:.6f}" ctrlrange="{-servo.joint_range:.6f} {servo.joint_range:.6f}" '
-        f'ctrllimited="true" forcerange="{-servo.force_limit:.6f} {servo.force_limit:.6f}" '
-        'forcelimited="true"/>'
-        for h in body.hinges
-    ]
+    actuators = [_actuator(servo, h.index) for h in body.hinges]
     mu = params.floor_friction
     return "\n".join(
         [
@@ -156,6 +211,7 @@ def build_mjcf(body: Body, params: PhysicsParams | None = None) -> str:
             f'friction="{mu} 0.005 0.0001" contype="1" conaffinity="1"/>',
             *lines,
             "  </worldbody>",
+            *_servo_custom(servo),
             "  <actuator>",
             *actuators,
             "  </actuator>",
@@ -163,6 +219,30 @@ def build_mjcf(body: Body, params: PhysicsParams | None = None) -> str:
             "",
         ]
     )
+
+
+def _servo_custom(servo: ServoParams) -> list[str]:
+    """The revolve servo's velocity law lives in Python; naming it in the model keeps
+    the MJCF (and so its hash, the provenance) a full description of the robot."""
+    if servo.model != "revolve":
+        return []
+    return ["  <custom>",
+            '    <text name="servo_model" data="revolve"/>',
+            f'    <numeric name="servo_velocity_gain" data="{servo.velocity_gain:.6f}"/>',
+            "  </custom>"]
+
+
+def _actuator(servo: ServoParams, i: int) -> str:
+    """One hinge's actuator: position (target angle) or velocity (target speed)."""
+    force = f'forcerange="{-servo.force_limit:.6f} {servo.force_limit:.6f}" forcelimited="true"'
+    joint = hinge_joint_name(i)
+    if servo.model == "revolve":
+        return (f'    <intvelocity name="servo{i}" joint="{joint}" kp="{servo.kp:.6f}" '
+                f'ctrlrange="{-servo.max_speed:.6f} {servo.max_speed:.6f}" ctrllimited="true" '
+                f'actrange="{-servo.joint_range:.6f} {servo.joint_range:.6f}" {force}/>')
+    return (f'    <position name="servo{i}" joint="{joint}" kp="{servo.kp:.6f}" '
+            f'ctrlrange="{-servo.joint_range:.6f} {servo.joint_range:.6f}" ctrllimited="true" '
+            f'{force}/>')
 
 
 def mjcf_hash(body: Body, params: PhysicsParams | None = None) -> str:

@@ -80,6 +80,7 @@ class Simulation:
         self._qvel_idx = np.array([j.dofadr[0] for j in joints])
         self._core = self.model.body("core").id
         self._range = self.physics.servo.joint_range
+        self._velocity_servo = self.physics.servo.model == "revolve"
         self._settled: np.ndarray | None = None
         self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
         self.last_command = np.zeros(k)
@@ -100,8 +101,13 @@ class Simulation:
         if self._settled is None:
             mujoco.mj_resetData(self.model, self.data)
             self.data.ctrl[:] = 0.0
-            settle = int(round(SETTLE_SECONDS / self.physics.timestep))
-            mujoco.mj_step(self.model, self.data, settle)
+            if self._velocity_servo:
+                # A velocity servo holds zero angle only through its control law.
+                for _ in range(int(round(SETTLE_SECONDS / self.control_period))):
+                    self._apply(np.zeros(self.k))
+            else:
+                settle = int(round(SETTLE_SECONDS / self.physics.timestep))
+                mujoco.mj_step(self.model, self.data, settle)
             size = mujoco.mj_stateSize(self.model, self._state_spec)
             self._settled = np.empty(size)
             mujoco.mj_getState(self.model, self.data, self._settled, self._state_spec)
@@ -124,11 +130,29 @@ class Simulation:
             u = u + self._noise.normal(0.0, self.noise_sigma, self.k)
         u = np.clip(u, -1.0, 1.0)
         self.last_command = u
-        self.data.ctrl[:] = u * self._range
-        mujoco.mj_step(self.model, self.data, self.nstep)
+        self._apply(u)
         xy = self.data.xpos[self._core, :2]
         self.path_length += math.hypot(xy[0] - self._last_xy[0], xy[1] - self._last_xy[1])
         self._last_xy = xy.copy()
+
+    def _apply(self, u: np.ndarray) -> None:
+        """Write the servo targets for normalised command ``u`` and run one period.
+
+        Position servo: the target angle. Revolve servo: the speed
+        ``P (target - phi)`` from the angle now, clipped to the no-load speed and held
+        for the whole period (the thesis' simulator updated its servos at 8 Hz); the
+        integrating actuator's set point restarts at the angle now.
+        """
+        target = u * self._range
+        if self._velocity_servo:
+            servo = self.physics.servo
+            phi = self.data.qpos[self._qpos_idx]
+            speed = servo.velocity_gain * (target - phi)
+            self.data.ctrl[:] = np.clip(speed, -servo.max_speed, servo.max_speed)
+            self.data.act[:] = np.clip(phi, -self._range, self._range)
+        else:
+            self.data.ctrl[:] = target
+        mujoco.mj_step(self.model, self.data, self.nstep)
 
     @property
     def time(self) -> float:

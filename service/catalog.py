@@ -25,6 +25,12 @@ def controller_names() -> tuple[str, ...]:
     return tuple(CONTROLLERS)
 
 
+def servo_names() -> tuple[str, ...]:
+    from robots.mjcf import SERVO_MODELS
+
+    return tuple(SERVO_MODELS)
+
+
 def learner_names() -> tuple[str, ...]:
     from workers.learners import LEARNERS
 

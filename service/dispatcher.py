@@ -74,6 +74,8 @@ def experiment_spec(exp: Any) -> dict[str, Any]:
         "controller_options": dict(exp.controller_options or {}),
         "target_direction": float(exp.target_direction or 0.0),
         "body_yaml": exp.body_yaml,
+        "servo": exp.servo or "position",
+        "servo_options": dict(exp.servo_options or {}),
     }
 
 

@@ -53,6 +53,8 @@ PUBLIC_FIELDS = (
     "best_trial",
     "learner_options",
     "controller_options",
+    "servo",
+    "servo_options",
     "launches",
     "failures",
     "worker_node",
@@ -64,7 +66,10 @@ PUBLIC_FIELDS = (
 
 
 def public(exp: Experiment) -> dict[str, Any]:
-    return {k: getattr(exp, k) for k in PUBLIC_FIELDS}
+    out = {k: getattr(exp, k) for k in PUBLIC_FIELDS}
+    out["servo"] = exp.servo or "position"  # rows from before the servo was a factor
+    out["servo_options"] = exp.servo_options or {}
+    return out
 
 
 def _get(s: Any, experiment_id: int) -> Experiment:

@@ -1,24 +1,31 @@
 """A grid's analysis from the database: the rows ``service.analysis`` takes, the noise
 retest (replays on the workers), and the curves, statistics, figures and report.
 
-Retest noise seeds: the replay of experiment ``e`` uses
-``int.from_bytes(sha256(f"nursery-retest:{noise_seed}:{e.seed}").digest()[:4], "big")
-& 0x7FFFFFFF``; experiments that share a seed (the controllers of one body and run)
-share their noise.
+Retest noise seeds: repeat ``j`` of the replay of experiment ``e`` uses
+``int.from_bytes(sha256(key).digest()[:4], "big") & 0x7FFFFFFF`` with ``key``
+``f"nursery-retest:{noise_seed}:{e.seed}"`` for repeat 0 (the one replay of retests
+stored before repeats) and ``f"nursery-retest:{noise_seed}:{e.seed}:{j}"`` after it;
+experiments that share a seed (the controllers of one body and run) share their noise
+streams, repeat by repeat (common random numbers).
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
+from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import delete, select
+from sqlalchemy import select
 
-from db import Database, Experiment, Retest, Trial, store
+from db import Database, Experiment, Trial, store
 from service.errors import Conflict, InvalidInput, NotFound
 from service.settings import Settings
 
 DEFAULT_NOISE_SIGMA = 0.05
+#: Replays per experiment of one retest: the default, and the most one request may ask.
+DEFAULT_REPEATS = 5
+MAX_REPEATS = 50
 
 
 def _grid_or_404(s: Any, grid_id: int) -> Any:
@@ -30,8 +37,9 @@ def _grid_or_404(s: Any, grid_id: int) -> Any:
 
 def trial_rows(db: Database, grid_id: int) -> tuple[Any, dict[int, int]]:
     """``(rows, trials_total)``: a DataFrame with one row per trial of the grid
-    (experiment_id, body, controller, learner, run, number, fitness; the columns
-    ``service.analysis`` takes), and each experiment's intended number of trials."""
+    (experiment_id, body, controller, learner, run, number, fitness, tracking_error; the
+    columns ``service.analysis`` takes, tracking_error NaN where a trial has none), and
+    each experiment's intended number of trials."""
     import pandas as pd
 
     with db.session(write=False) as s:
@@ -40,45 +48,130 @@ def trial_rows(db: Database, grid_id: int) -> tuple[Any, dict[int, int]]:
             e.id: e
             for e in s.scalars(select(Experiment).where(Experiment.grid_id == grid_id))
         }
-        fit = store.grid_fitness_rows(s, grid_id)
-    frame = pd.DataFrame(fit, columns=["experiment_id", "number", "fitness"])
+        fit = store.grid_fitness_rows(s, grid_id, tracking_error=True)
+    frame = pd.DataFrame(fit, columns=["experiment_id", "number", "fitness", "tracking_error"])
     frame = frame[frame["fitness"].notna()]
+    frame["tracking_error"] = pd.to_numeric(frame["tracking_error"], errors="coerce")
     meta = pd.DataFrame(
         [(e.id, e.body, e.controller, e.learner, e.run) for e in exps.values()],
         columns=["experiment_id", "body", "controller", "learner", "run"],
     )
     rows = frame.merge(meta, on="experiment_id", how="left")[
-        ["experiment_id", "body", "controller", "learner", "run", "number", "fitness"]
+        ["experiment_id", "body", "controller", "learner", "run", "number", "fitness",
+         "tracking_error"]
     ]
     return rows, {eid: e.trials_total for eid, e in exps.items()}
 
 
-def retest_rows(
-    db: Database, grid_id: int, noise_sigma: float | None = None
-) -> list[dict[str, Any]]:
-    """Stored retests of a grid's experiments (the newest per experiment)."""
+@dataclass(frozen=True)
+class RetestSelection:
+    """The stored retest of one sigma: which sigma it is, the grid's other sigmas (to
+    choose from), how many repeats, and its rows. A reader must always be told the
+    sigma: two sigmas are two different experiments and never share an analysis."""
+
+    sigma: float | None
+    sigmas: list[float]
+    repeats: int
+    rows: list[dict[str, Any]]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "sigma": self.sigma,
+            "sigmas": self.sigmas,
+            "repeats": self.repeats,
+            "data": self.rows,
+            "count": len(self.rows),
+        }
+
+
+@dataclass(frozen=True)
+class ReplayJob:
+    """One replay for the workers: an experiment's best trial, one repeat's noise."""
+
+    experiment_id: int
+    repeat: int
+    spec: dict[str, Any]
+    params: list[float]
+    checkpoint: bytes | None
+    noise_sigma: float
+    noise_seed: int
+
+
+def _check_sigma(sigma: Any, loc: tuple[str, ...]) -> float:
+    if isinstance(sigma, bool) or not isinstance(sigma, int | float):
+        raise InvalidInput(loc, f"must be a number, got {sigma!r}")
+    if not math.isfinite(sigma) or not 0 <= sigma <= 1:
+        raise InvalidInput(loc, f"must be a finite number 0..1, got {sigma}")
+    return float(sigma)
+
+
+def _check_repeats(repeats: Any) -> int:
+    if isinstance(repeats, bool) or not isinstance(repeats, int):
+        raise InvalidInput(("body", "repeats"), f"must be an integer, got {repeats!r}")
+    if not 1 <= repeats <= MAX_REPEATS:
+        raise InvalidInput(("body", "repeats"), f"must be 1..{MAX_REPEATS}, got {repeats}")
+    return repeats
+
+
+def _stored_sigma(sigma: float, sigmas: list[float]) -> float | None:
+    """The stored sigma that ``sigma`` names (within the store's tolerance), if any."""
+    near = [v for v in sigmas if abs(v - sigma) <= store.SIGMA_TOLERANCE]
+    return min(near, key=lambda v: abs(v - sigma)) if near else None
+
+
+def retest_selection(
+    db: Database, grid_id: int, sigma: float | None = None, *, field: str = "sigma"
+) -> RetestSelection:
+    """The stored retest of a grid at one sigma, every repeat of every experiment.
+
+    Args:
+        sigma: which one; default the sigma of the newest stored retest row.
+        field: the request's name for ``sigma``, named in the error.
+
+    Raises:
+        NotFound: no such grid.
+        InvalidInput: ``sigma`` is not a number 0..1, or no retest used it.
+    """
+    if sigma is not None:
+        sigma = _check_sigma(sigma, ("query", field))
     with db.session(write=False) as s:
         _grid_or_404(s, grid_id)
+        sigmas = store.retest_sigmas(s, grid_id)
+        if sigma is None:
+            newest = store.newest_retest_sigma(s, grid_id)
+            chosen = None if newest is None else _stored_sigma(newest, sigmas)
+        else:
+            chosen = _stored_sigma(sigma, sigmas)
+            if chosen is None:
+                have = ", ".join(str(v) for v in sigmas) or "none yet"
+                raise InvalidInput(
+                    ("query", field),
+                    f"{field} {sigma} has no stored retest on grid {grid_id}; "
+                    f"stored sigmas: {have}",
+                )
+        if chosen is None:
+            return RetestSelection(None, sigmas, 0, [])
         exps = {
             e.id: e
             for e in s.scalars(select(Experiment).where(Experiment.grid_id == grid_id))
         }
-        newest: dict[int, Retest] = {}
-        for r in store.list_retests(s, experiment_ids=list(exps)):
-            if noise_sigma is None or r.noise_sigma == noise_sigma:
-                newest[r.experiment_id] = r
-        out = []
-        for eid, r in sorted(newest.items()):
-            e = exps[eid]
-            out.append(
+        rows = []
+        per_experiment: dict[int, int] = {}
+        for r in store.list_retests(s, grid_id=grid_id, sigma=chosen):
+            e = exps[r.experiment_id]
+            per_experiment[e.id] = per_experiment.get(e.id, 0) + 1
+            rows.append(
                 {
-                    "experiment_id": eid,
+                    "experiment_id": e.id,
                     "body": e.body,
                     "controller": e.controller,
                     "learner": e.learner,
                     "run": e.run,
                     "trial_number": r.trial_number,
-                    "noise_sigma": r.noise_sigma,
+                    # the sigma as shown and asked for: near stored floats are one sigma
+                    "noise_sigma": chosen,
+                    # rows from before repeats were stored were the one replay: repeat 0
+                    "repeat": 0 if r.repeat is None else r.repeat,
                     "noise_seed": r.noise_seed,
                     "original_fitness": r.original_fitness,
                     "original_d_dir": r.original_d_dir,
@@ -88,12 +181,37 @@ def retest_rows(
                     "noisy_d_dev": r.d_dev,
                 }
             )
-        return out
+    return RetestSelection(chosen, sigmas, max(per_experiment.values(), default=0), rows)
 
 
-def retest_noise_seed(noise_seed: int, experiment_seed: int) -> int:
-    digest = hashlib.sha256(f"nursery-retest:{int(noise_seed)}:{int(experiment_seed)}".encode())
-    return int.from_bytes(digest.digest()[:4], "big") & 0x7FFFFFFF
+def retest_rows(
+    db: Database, grid_id: int, sigma: float | None = None
+) -> list[dict[str, Any]]:
+    """The stored retest rows of one sigma (default: the newest), every repeat, each
+    with its noise_sigma, repeat, noise_seed, original_* and noisy_* values."""
+    return retest_selection(db, grid_id, sigma).rows
+
+
+def retest_noise_seed(noise_seed: int, experiment_seed: int, repeat: int = 0) -> int:
+    """The noise seed of one repeat; repeat 0 keeps the formula of the single replay
+    retests stored before repeats, so those rows stay comparable."""
+    key = f"nursery-retest:{int(noise_seed)}:{int(experiment_seed)}"
+    if repeat:
+        key += f":{int(repeat)}"
+    return int.from_bytes(hashlib.sha256(key.encode()).digest()[:4], "big") & 0x7FFFFFFF
+
+
+def replay_jobs(settings: Settings, jobs: list[ReplayJob]) -> list[dict[str, Any]]:
+    """Runs every replay on the workers, all submitted at once (one task per experiment
+    and repeat); the results in the order of ``jobs``."""
+    from service import runtime  # imports Ray after setting its environment
+
+    runtime.init_ray(settings)
+    refs = [
+        runtime.replay_task.remote(j.spec, j.params, j.checkpoint, j.noise_sigma, j.noise_seed)
+        for j in jobs
+    ]
+    return list(runtime.ray.get(refs))
 
 
 def run_retest(
@@ -104,30 +222,34 @@ def run_retest(
     noise_sigma: float = DEFAULT_NOISE_SIGMA,
     noise_seed: int = 0,
     controllers: list[str] | None = None,
-) -> list[dict[str, Any]]:
+    repeats: int = DEFAULT_REPEATS,
+) -> RetestSelection:
     """Replays the best trial of every completed experiment of a grid with servo-command
-    noise, on the workers (in parallel), and stores the results.
+    noise, ``repeats`` times each with fresh noise, on the workers (in parallel), and
+    stores the results, replacing these experiments' earlier retest at this sigma.
 
     Args:
         controllers: replay only these controllers' experiments (default: all). The
             thesis retested open loop against the better IMC.
+        repeats: replays per experiment; the analysis averages them, so one unlucky
+            noise stream does not decide an experiment's delta.
 
     Returns:
-        The stored retest rows of this ``noise_sigma``.
+        The stored retest of this sigma (the experiments replayed now and any others
+        retested at it before).
 
     Raises:
         NotFound: no such grid.
-        InvalidInput: a bad sigma.
+        InvalidInput: a bad sigma, repeats or controller.
         Conflict: no completed experiment to retest.
     """
-    import ray
-
+    from db import unpack_params
     from service.dispatcher import experiment_spec
-    from service.runtime import init_ray, replay_task
 
-    if not 0 <= noise_sigma <= 1:
-        raise InvalidInput(("body", "sigma"), f"must be 0..1, got {noise_sigma}")
-    jobs = []
+    sigma = _check_sigma(noise_sigma, ("body", "sigma"))
+    repeats = _check_repeats(repeats)
+    jobs: list[ReplayJob] = []
+    originals: dict[int, Trial] = {}
     with db.session(write=False) as s:
         grid = _grid_or_404(s, grid_id)
         if controllers is not None:
@@ -138,51 +260,55 @@ def run_retest(
                                    f"{unknown} not among this grid's controllers {known}")
         exps = list(
             s.scalars(
-                select(Experiment).where(
+                select(Experiment)
+                .where(
                     Experiment.grid_id == grid_id,
                     Experiment.state == "completed",
                     Experiment.best_trial.is_not(None),
                 )
+                .order_by(Experiment.id)
             )
         )
         for e in exps:
             if controllers is not None and e.controller not in controllers:
                 continue
             t = s.get(Trial, (e.id, e.best_trial))
-            jobs.append((e, t, experiment_spec(e), e.checkpoint_before_best))
+            originals[e.id] = t
+            spec, params = experiment_spec(e), unpack_params(t.params)
+            jobs.extend(
+                ReplayJob(e.id, j, spec, params, e.checkpoint_before_best, sigma,
+                          retest_noise_seed(noise_seed, e.seed, j))
+                for j in range(repeats)
+            )
     if not jobs:
         raise Conflict(f"grid {grid_id} has no completed experiment to retest yet")
-    init_ray(settings)
-    from db import unpack_params
-
-    refs = [
-        replay_task.remote(
-            spec, unpack_params(t.params), ck, float(noise_sigma),
-            retest_noise_seed(noise_seed, e.seed),
-        )
-        for e, t, spec, ck in jobs
-    ]
-    results = ray.get(refs)
+    results = replay_jobs(settings, jobs)
     with db.session() as s:
-        ids = [e.id for e, *_ in jobs]
-        s.execute(
-            delete(Retest).where(Retest.experiment_id.in_(ids), Retest.noise_sigma == noise_sigma)
+        # a sigma asked for by the number it was shown as is the stored one
+        stored = _stored_sigma(sigma, store.retest_sigmas(s, grid_id))
+        sigma = sigma if stored is None else stored
+        store.replace_retests(
+            s,
+            experiment_ids=list(originals),
+            sigma=sigma,
+            rows=[
+                {
+                    "experiment_id": job.experiment_id,
+                    "trial_number": originals[job.experiment_id].number,
+                    "noise_sigma": sigma,
+                    "noise_seed": job.noise_seed,
+                    "repeat": job.repeat,
+                    "fitness": r["fitness"],
+                    "d_dir": r.get("d_dir"),
+                    "d_dev": r.get("d_dev"),
+                    "original_fitness": originals[job.experiment_id].fitness,
+                    "original_d_dir": originals[job.experiment_id].d_dir,
+                    "original_d_dev": originals[job.experiment_id].d_dev,
+                }
+                for job, r in zip(jobs, results, strict=True)
+            ],
         )
-        for (e, t, _spec, _ck), r in zip(jobs, results, strict=True):
-            store.add_retest(
-                s,
-                experiment_id=e.id,
-                trial_number=t.number,
-                noise_sigma=float(noise_sigma),
-                noise_seed=retest_noise_seed(noise_seed, e.seed),
-                fitness=r["fitness"],
-                d_dir=r.get("d_dir"),
-                d_dev=r.get("d_dev"),
-                original_fitness=t.fitness,
-                original_d_dir=t.d_dir,
-                original_d_dev=t.d_dev,
-            )
-    return retest_rows(db, grid_id, noise_sigma)
+    return retest_selection(db, grid_id, sigma)
 
 
 # ------------------------------------------------------------------ analysis
@@ -202,10 +328,20 @@ def stats(db: Database, grid_id: int, complete_only: bool = False) -> Any:
     return end_value_stats(rows, totals, complete_only=complete_only)
 
 
-def retest(db: Database, grid_id: int, noise_sigma: float | None = None) -> Any:
+def retest(
+    db: Database,
+    grid_id: int,
+    sigma: float | None = None,
+    *,
+    selection: RetestSelection | None = None,
+) -> Any:
+    """The analysis of the retest at one sigma (default: the newest; or of a
+    ``selection`` already read); the analysis must never see two sigmas, so only that
+    sigma's rows go in."""
     from service.analysis import retest_analysis
 
-    return retest_analysis(retest_rows(db, grid_id, noise_sigma))
+    chosen = selection if selection is not None else retest_selection(db, grid_id, sigma)
+    return retest_analysis(chosen.rows)
 
 
 def figure(db: Database, grid_id: int, name: str, fmt: str = "png") -> bytes:

@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from db import Database, store
+from robots.mjcf import mjcf_hash
 from service import catalog
 from service.errors import InvalidInput, NotFound
 from service.provenance import experiment_provenance
@@ -40,6 +41,8 @@ SPEC_FIELDS = (
     "controller_options",
     "target_direction",
     "body_yaml",
+    "servo_options",
+    "servo",
 )
 
 
@@ -89,6 +92,8 @@ def create_grid(
     learner_options: dict[str, Any] | None = None,
     controller_options: dict[str, Any] | None = None,
     target_direction: float = 0.0,
+    servo: str = "position",
+    servo_options: dict[str, Any] | None = None,
 ) -> tuple[int, list[int]]:
     """Validates a grid and queues its experiments, all in one transaction.
 
@@ -100,6 +105,7 @@ def create_grid(
     """
     learner_options = dict(learner_options or {})
     controller_options = dict(controller_options or {})
+    servo_options = dict(servo_options or {})
     if not 1 <= int(runs) <= RUNS_MAX:
         raise InvalidInput(("body", "runs"), f"must be 1..{RUNS_MAX}, got {runs}")
     if not 1 <= int(trials) <= TRIALS_MAX:
@@ -142,6 +148,7 @@ def create_grid(
                 )
             resolved[b] = r
         rows = []
+        hashes: dict[str, str] = {}
         for b, c, lrn in itertools.product(bodies, controllers, learners):
             spec = {
                 "body": b,
@@ -154,11 +161,15 @@ def create_grid(
                 "controller_options": controller_options,
                 "target_direction": float(target_direction),
                 "body_yaml": resolved[b].yaml_text,
+                "servo": servo,
+                "servo_options": servo_options,
             }
             try:
-                ExperimentSpec(**spec).validate()
+                physics = ExperimentSpec(**spec).validate().physics()
             except (ValueError, TypeError) as exc:
                 raise _spec_error(ValueError(str(exc))) from None
+            if b not in hashes:
+                hashes[b] = mjcf_hash(resolved[b].body, physics)
             for run in range(int(runs)):
                 es = derive_seed(seed, b, run)
                 rows.append(
@@ -174,9 +185,9 @@ def create_grid(
                         "target_direction": float(target_direction),
                         "learner_options": learner_options,
                         "controller_options": controller_options,
-                        "provenance": experiment_provenance(
-                            seed=es, mjcf_sha256=resolved[b].mjcf_sha256
-                        ),
+                        "servo": servo,
+                        "servo_options": servo_options,
+                        "provenance": experiment_provenance(seed=es, mjcf_sha256=hashes[b]),
                     }
                 )
         grid_spec = {
@@ -189,6 +200,8 @@ def create_grid(
             "learner_options": learner_options,
             "controller_options": controller_options,
             "target_direction": float(target_direction),
+            "servo": servo,
+            "servo_options": servo_options,
         }
         grid = store.create_grid(s, name=name, seed=int(seed), spec=grid_spec, experiments=rows)
         return grid.id, store.grid_experiment_ids(s, grid.id)

@@ -20,9 +20,14 @@ import threading
 from collections.abc import Iterator, Sequence
 from typing import Any
 
-import ray
-
 from service.settings import Settings
+
+# Ray 2.61 reads RAY_AUTH_MODE when it is imported, not when a cluster starts: the
+# setting has to be in the environment before the import below.
+if _auth := Settings().ray_auth_mode:
+    os.environ.setdefault("RAY_AUTH_MODE", _auth)
+
+import ray  # noqa: E402
 
 log = logging.getLogger(__name__)
 

@@ -28,7 +28,7 @@ from robots.modules import HINGE_MAX_SPEED, HINGE_RANGE
 from robots.sim import Simulation
 from workers import checkpoint as ckpt
 from workers import seeding
-from workers.controllers import Controller, make_controller
+from workers.controllers import Controller, is_imc, make_controller
 from workers.cpg import CPGNetwork
 from workers.learners import Learner, make_learner
 from workers.records import ReplayResult, TrialRecord
@@ -72,7 +72,7 @@ class ExperimentContext:
         self.k = self.body.hinge_count
         self.pairs = list(self.body.neighbour_pairs)
         self.d = self.k + len(self.pairs)
-        self.sim = Simulation(self.body, control_period=CONTROL_PERIOD)
+        self.sim = Simulation(self.body, control_period=CONTROL_PERIOD, physics=spec.physics())
         self.controller: Controller = make_controller(
             spec.controller, self.k, spec.controller_options,
             seeding.generator(spec.seed, "imc_init"),
@@ -220,8 +220,9 @@ def describe(spec: ExperimentSpec) -> dict[str, Any]:
         spec: the experiment (validated here).
 
     Returns:
-        JSON-able ``{body, hinges, neighbour_pairs, cpg_parameters, mjcf_sha256,
-        control_steps, versions: {mujoco, torch, botorch, gpytorch, numpy, scipy}}``.
+        JSON-able ``{body, hinges, neighbour_pairs, cpg_parameters, servo, mjcf_sha256,
+        control_steps, versions: {mujoco, torch, botorch, gpytorch, numpy, scipy}}``;
+        the MJCF hash covers the servo model.
     """
     spec.validate()
     body = load_spec_body(spec)
@@ -236,7 +237,8 @@ def describe(spec: ExperimentSpec) -> dict[str, Any]:
         "hinges": body.hinge_count,
         "neighbour_pairs": [list(p) for p in body.neighbour_pairs],
         "cpg_parameters": body.weight_count,
-        "mjcf_sha256": mjcf_hash(body),
+        "servo": {"model": spec.servo, "options": dict(spec.servo_options)},
+        "mjcf_sha256": mjcf_hash(body, spec.physics()),
         "control_steps": spec.control_steps,
         "versions": versions,
     }
@@ -298,7 +300,7 @@ def run_experiment(
         raise ValueError(f"history has {len(xs)} trials, more than trials={spec.trials}")
     if checkpoint is not None:
         ctx.load(checkpoint, expect_after=len(xs))
-    elif xs and spec.controller != "open_loop":
+    elif xs and is_imc(spec.controller):
         raise ValueError(f"resuming {spec.controller} after {len(xs)} trials needs a checkpoint")
     return _generate(ctx, xs, ys)
 

@@ -12,7 +12,7 @@ import zlib
 
 import numpy as np
 
-STREAMS = ("lhs", "learner", "random", "noise", "imc_init")
+STREAMS = ("lhs", "learner", "random", "noise", "imc_init", "local")
 
 
 def stream_id(stream: str) -> int:

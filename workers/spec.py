@@ -6,11 +6,10 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from workers.controllers import CONTROLLERS, IMC_OPTION_KEYS
-from workers.controllers.imc import IMCConfig
+from robots.mjcf import PhysicsParams, ServoParams
+from workers.controllers import CONTROLLER_OPTION_KEYS, CONTROLLERS, controller_config
 from workers.cpg import COUPLINGS, INTEGRATORS
-from workers.learners import LEARNERS
-from workers.learners.bo import BOOptions
+from workers.learners import LEARNERS, validate_learner_options
 
 CPG_OPTION_KEYS = ("coupling", "integrator")
 CONTROL_PERIOD = 0.125
@@ -23,20 +22,24 @@ class ExperimentSpec:
 
     Attributes:
         body: builtin body name (spider, gecko, snake, babyA, babyB, 6677) or a YAML path.
-        controller: ``open_loop``, ``imc_vanilla`` or ``imc_reservoir``.
-        learner: ``bo`` or ``random``.
+        controller: ``open_loop``, ``p_feedback``, ``imc_vanilla``, ``imc_reservoir``,
+            ``imc_vanilla_residual`` or ``imc_reservoir_residual``.
+        learner: ``bo``, ``random`` or ``local``.
         seed: the experiment's seed; every random stream derives from it.
         trials: number of trials.
         trial_seconds: simulated seconds per trial (a multiple of 0.125 s).
         learner_options: see :class:`workers.learners.bo.BOOptions` (thesis defaults).
         controller_options: IMC options (``init``: default | thesis, ``lr``, ``beta1``,
             ``beta2``, ``eps``, ``weight_decay``, ``feedback``: bool (ablation),
-            ``impl``: fast | torch) and CPG options
-            (``coupling``: antisymmetric | symmetric, ``integrator``: heun | exact).
+            ``residual``: bool, ``impl``: fast | torch), the p_feedback ``gain`` and CPG
+            options (``coupling``: antisymmetric | symmetric, ``integrator``: heun | exact).
         target_direction: target direction relative to the initial heading, rad.
         body_yaml: a custom body's YAML text; when given it overrides ``body``.
         noise_sigma: actuator noise std on the normalised command during learning
             (0 in the thesis' experiments).
+        servo: ``position`` (default) or ``revolve`` (the thesis' simulator's velocity
+            servo); see :mod:`robots.mjcf`.
+        servo_options: ``kp`` (position) or ``p`` (revolve).
     """
 
     body: str
@@ -50,6 +53,8 @@ class ExperimentSpec:
     target_direction: float = 0.0
     body_yaml: str | None = None
     noise_sigma: float = 0.0
+    servo: str = "position"
+    servo_options: dict[str, Any] = field(default_factory=dict)
 
     @property
     def control_steps(self) -> int:
@@ -88,17 +93,30 @@ class ExperimentSpec:
         if not isinstance(self.learner_options, dict):
             raise ValueError("learner_options must be a mapping")
         try:
-            BOOptions.from_dict(self.learner_options)
+            validate_learner_options(self.learner, self.learner_options)
         except TypeError as exc:
             raise ValueError(f"learner_options: {exc}") from None
         self._validate_controller_options()
+        self.physics()
         return self
+
+    def physics(self) -> PhysicsParams:
+        """The world this experiment runs in (its servo model; the rest as the thesis').
+
+        Raises:
+            ValueError: an unknown servo or a bad servo option.
+        """
+        if not isinstance(self.servo_options, dict):
+            raise ValueError("servo_options must be a mapping")
+        if not isinstance(self.servo, str):
+            raise ValueError(f"servo must be a servo model name, got {self.servo!r}")
+        return PhysicsParams(servo=ServoParams.from_options(self.servo, self.servo_options))
 
     def _validate_controller_options(self) -> None:
         opts = self.controller_options
         if not isinstance(opts, dict):
             raise ValueError("controller_options must be a mapping")
-        known = set(CPG_OPTION_KEYS) | set(IMC_OPTION_KEYS)
+        known = set(CPG_OPTION_KEYS) | set(CONTROLLER_OPTION_KEYS)
         bad = sorted(set(opts) - known)
         if bad:
             raise ValueError(f"unknown controller_options {bad}; known: {sorted(known)}")
@@ -108,9 +126,8 @@ class ExperimentSpec:
             raise ValueError(f"controller_options.integrator must be one of {INTEGRATORS}")
         if opts.get("impl", "fast") not in ("fast", "torch"):
             raise ValueError("controller_options.impl must be 'fast' or 'torch'")
-        imc = {k: v for k, v in opts.items() if k in IMC_OPTION_KEYS and k != "impl"}
         try:
-            IMCConfig(**imc).validate()
+            controller_config(self.controller, opts)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"controller_options: {exc}") from None
 

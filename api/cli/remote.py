@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -21,6 +22,8 @@ from api.cli.errors import UsageError
 from api.cli.progress import format_seconds
 
 API = "/api/v1"
+#: The most replays per experiment a retest may ask for (as the service checks).
+MAX_REPEATS = 50
 STATES = ("queued", "running", "completed", "failed", "cancelled")
 
 
@@ -73,10 +76,15 @@ def register(subs: argparse._SubParsersAction) -> None:
     p = client_parser("stats", "the thesis' statistics of a grid (JSON)")
     p.add_argument("grid", type=int)
     p.set_defaults(handler=_analysis, what="stats")
-    p = client_parser("retest", "run (--sigma) or show the noise retest of a grid")
+    p = client_parser("retest", "run (--sigma) or show (--at) the noise retest of a grid")
     p.add_argument("grid", type=int)
-    p.add_argument("--sigma", type=float, help="start a retest with this noise")
+    p.add_argument("--sigma", type=float, help="start a retest with this noise (0..1)")
+    p.add_argument("--repeats", type=int,
+                   help=f"replays per experiment with --sigma (1-{MAX_REPEATS}, default 5)")
     p.add_argument("--controllers", nargs="+", help="controllers to retest (default all)")
+    p.add_argument("--at", type=float, metavar="SIGMA",
+                   help="show the stored retest at this sigma (default: the newest)")
+    p.add_argument("-f", "--format", choices=["table", "json"], default="table")
     p.set_defaults(handler=_retest)
     p = client_parser("report", "the grid's report (Markdown, or HTML with --html)")
     p.add_argument("grid", type=int)
@@ -261,17 +269,70 @@ def _analysis(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sigma_arg(flag: str, value: float) -> float:
+    if not math.isfinite(value) or not 0 <= value <= 1:
+        raise UsageError(f"{flag} must be a number 0..1, got {value}")
+    return value
+
+
+def _retest_lines(grid: int, got: dict[str, Any]) -> list[str]:
+    """A retest as text: first the sigma and repeats it is of, then one experiment a
+    line (means over its repeats)."""
+    if got.get("sigma") is None:
+        return [f"grid {grid}: no noise retest stored yet "
+                f"(nursery retest {grid} --sigma 0.05 starts one)"]
+    exps = got["analysis"]["experiments"]
+
+    def many(n: int, word: str) -> str:
+        return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+    others = ", ".join(str(s) for s in got["sigmas"])
+    lines = [f"grid {grid}: noise retest at sigma {got['sigma']}, "
+             f"{many(got['repeats'], 'repeat')}, {many(len(exps), 'experiment')} "
+             f"(stored sigmas: {others}); means over each experiment's repeats"]
+    lines.append(f"  {'exp':>5} {'body':8} {'controller':13} {'learner':7} {'run':>3} "
+                 f"{'repeats':>7} {'fitness':>9} {'noisy':>9} {'Δfitness':>9} "
+                 f"{'Δd_dir':>8} {'Δd_dev':>8}")
+
+    def cell(v: float | None, width: int, digits: int) -> str:
+        return f"{'-':>{width}}" if v is None else f"{v:>{width}.{digits}f}"
+
+    for e in exps:
+        run = "-" if e["run"] is None else e["run"]
+        lines.append(
+            f"  {e['experiment_id']:>5} {e['body']:8} {e['controller']:13} {e['learner']:7} "
+            f"{run:>3} {e['replays']:>7} {cell(e['original']['fitness'], 9, 4)} "
+            f"{cell(e['noisy']['fitness'], 9, 4)} {cell(e['delta']['fitness'], 9, 4)} "
+            f"{cell(e['delta']['d_dir'], 8, 3)} {cell(e['delta']['d_dev'], 8, 3)}"
+        )
+    return lines
+
+
 def _retest(args: argparse.Namespace) -> int:
-    client = _client(args)
-    if args.sigma is not None:
-        if args.sigma < 0:
-            raise UsageError("--sigma must be >= 0")
-        body: dict[str, Any] = {"sigma": args.sigma}
+    starting = args.sigma is not None
+    if not starting and (args.repeats is not None or args.controllers):
+        raise UsageError("--repeats and --controllers start a retest: give --sigma too")
+    if starting and args.at is not None:
+        raise UsageError("--sigma starts a retest and --at shows a stored one: use one of them")
+    if starting:
+        body: dict[str, Any] = {"sigma": _sigma_arg("--sigma", args.sigma)}
+        if args.repeats is not None:
+            if not 1 <= args.repeats <= MAX_REPEATS:
+                raise UsageError(f"--repeats must be 1..{MAX_REPEATS}, got {args.repeats}")
+            body["repeats"] = args.repeats
         if args.controllers:
             body["controllers"] = args.controllers
-        print(json.dumps(client.post(f"{API}/grids/{args.grid}/retest", body), indent=2))
-        return 0
-    print(json.dumps(client.get(f"{API}/grids/{args.grid}/retest"), indent=2))
+        settings = ClientSettings()
+        # the service answers once every replay is done: minutes, not seconds
+        client = Client(args.url or settings.url, settings.token, timeout=3600.0)
+        got = client.post(f"{API}/grids/{args.grid}/retest", body)
+    else:
+        at = None if args.at is None else _sigma_arg("--at", args.at)
+        got = _client(args).get(f"{API}/grids/{args.grid}/retest", sigma=at)
+    if args.format == "json":
+        print(json.dumps(got, indent=2))
+    else:
+        print("\n".join(_retest_lines(args.grid, got)))
     return 0
 
 

@@ -37,6 +37,8 @@ def register(subs: argparse._SubParsersAction) -> None:
     p.add_argument("--trials", type=int, default=300)
     p.add_argument("--trial-seconds", type=float, default=60.0)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--servo", default="position",
+                   help="servo model: position (default) or revolve (the thesis' simulator)")
     p.add_argument("--sigma", type=float, default=0.05, help="retest noise (default 0.05)")
     p.add_argument("--retest-all", action="store_true",
                    help="retest all controllers, not only open loop and the better IMC")
@@ -55,10 +57,11 @@ def grid_request(args: argparse.Namespace) -> dict[str, Any]:
     name = args.name or (
         f"reproduce b{len(args.bodies)} c{len(args.controllers)} r{args.runs} "
         f"t{args.trials}x{args.trial_seconds:g}s seed{args.seed}"
+        + ("" if args.servo == "position" else f" servo {args.servo}")
     )
     return {"name": name, "bodies": args.bodies, "controllers": args.controllers,
             "learners": args.learners, "runs": args.runs, "trials": args.trials,
-            "trial_seconds": args.trial_seconds, "seed": args.seed}
+            "trial_seconds": args.trial_seconds, "seed": args.seed, "servo": args.servo}
 
 
 def retest_controllers(stats: dict[str, Any], controllers: list[str], everyone: bool) -> list[str]:

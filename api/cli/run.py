@@ -8,15 +8,17 @@ from pathlib import Path
 
 from api.cli.errors import UsageError
 from api.cli.progress import ProgressBar, format_seconds
-from service import local_run
+from service import catalog, local_run
 
 
 def register(subs: argparse._SubParsersAction) -> None:
     p = subs.add_parser("run", help="run one learning experiment here, without the service")
     p.add_argument("--body", required=True, help="builtin body name or body file")
-    p.add_argument("--controller", required=True,
-                   choices=["open_loop", "imc_vanilla", "imc_reservoir"])
-    p.add_argument("--learner", default="bo", choices=["bo", "random"])
+    p.add_argument("--controller", required=True, choices=catalog.controller_names())
+    p.add_argument("--learner", default="bo", choices=catalog.learner_names())
+    p.add_argument("--servo", default="position", choices=catalog.servo_names(),
+                   help="servo model (default position; revolve: the thesis' simulator)")
+    p.add_argument("--servo-options", default="{}", help='JSON, e.g. \'{"p": 1.5}\'')
     p.add_argument("--trials", type=int, default=300, help="trials (1-10000, default 300)")
     p.add_argument("--seed", type=int, default=0, help="the experiment's seed (>= 0)")
     p.add_argument("--trial-seconds", type=float, default=60.0,
@@ -53,6 +55,7 @@ def _run(args: argparse.Namespace) -> int:
             trials=args.trials, seed=args.seed, trial_seconds=args.trial_seconds,
             learner_options=_json_option(args.learner_options, "--learner-options"),
             controller_options=_json_option(args.controller_options, "--controller-options"),
+            servo=args.servo, servo_options=_json_option(args.servo_options, "--servo-options"),
         )
     except ValueError as exc:
         raise UsageError(str(exc)) from None

@@ -3,28 +3,49 @@ the report (``service.analysis`` over the grid's stored trials)."""
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import HTMLResponse, PlainTextResponse, Response
-from pydantic import AliasChoices, BaseModel, ConfigDict, Field
+from pydantic import AliasChoices, BaseModel, ConfigDict, Field, StrictInt, field_validator
 
 from api.deps import NurseryDep
+from db.store import SIGMA_TOLERANCE
 from service import grid_analysis
+from service.errors import InvalidInput
 
 router = APIRouter(prefix="/grids", tags=["analysis"])
 
 
 class RetestCreate(BaseModel):
     """``sigma``: std of the noise on the normalised servo command (the thesis: 0.05);
+    ``repeats``: replays per experiment, each with fresh noise (averaged);
     ``controllers``: which experiments to replay (default: all)."""
 
     model_config = ConfigDict(extra="forbid", populate_by_name=True)
 
     sigma: float = Field(default=grid_analysis.DEFAULT_NOISE_SIGMA, ge=0, le=1,
+                         allow_inf_nan=False,
                          validation_alias=AliasChoices("sigma", "noise_sigma"))
+    repeats: StrictInt = Field(default=grid_analysis.DEFAULT_REPEATS, ge=1,
+                               le=grid_analysis.MAX_REPEATS)
     controllers: list[str] | None = Field(default=None, min_length=1, max_length=10)
     noise_seed: int = Field(default=0, ge=0, le=2**31 - 1)
+
+    @field_validator("sigma", mode="before")
+    @classmethod
+    def _sigma_is_a_number(cls, value: object) -> object:
+        # JSON true would pass as 1.0: a noise level is a number, never a flag
+        if isinstance(value, bool):
+            raise ValueError("must be a number, not true or false")
+        if isinstance(value, float) and not math.isfinite(value):
+            # JSON's NaN/Infinity as text, so the 422 that echoes it stays valid JSON
+            return str(value)
+        return value
+
+
+SigmaQuery = Annotated[float | None, Query(ge=0, le=1, allow_inf_nan=False)]
 
 
 @router.get("/{grid_id}/curves")
@@ -45,28 +66,36 @@ def get_stats(grid_id: int, nursery: NurseryDep, complete_only: bool = False) ->
 def post_retest(
     grid_id: int, nursery: NurseryDep, body: RetestCreate | None = None
 ) -> dict:
-    """Replays each completed experiment's best trial with noise (blocks until done)."""
+    """Replays each completed experiment's best trial ``repeats`` times with noise
+    (blocks until done); answers the stored retest of that sigma, as GET does."""
     body = body or RetestCreate()
-    rows = grid_analysis.run_retest(
+    chosen = grid_analysis.run_retest(
         nursery.db, nursery.settings, grid_id,
         noise_sigma=body.sigma, noise_seed=body.noise_seed, controllers=body.controllers,
+        repeats=body.repeats,
     )
-    return {"data": rows, "count": len(rows)}
+    analysis = grid_analysis.retest(nursery.db, grid_id, selection=chosen)
+    return {**chosen.to_dict(), "analysis": analysis.to_dict()}
 
 
 @router.get("/{grid_id}/retest")
 def get_retest(
     grid_id: int,
     nursery: NurseryDep,
-    noise_sigma: Annotated[float | None, Query(ge=0, le=1)] = None,
+    sigma: SigmaQuery = None,
+    noise_sigma: SigmaQuery = None,
 ) -> dict:
-    """The stored retest rows and their analysis (deltas, the thesis' Table 5)."""
-    rows = grid_analysis.retest_rows(nursery.db, grid_id, noise_sigma)
-    return {
-        "data": rows,
-        "count": len(rows),
-        "analysis": grid_analysis.retest(nursery.db, grid_id, noise_sigma).to_dict(),
-    }
+    """The stored retest of one sigma (``sigma``, alias ``noise_sigma``; default the
+    newest) and its analysis (deltas, the thesis' Table 5). ``sigmas`` lists the grid's
+    others; an analysis never mixes two."""
+    field = "sigma" if sigma is not None or noise_sigma is None else "noise_sigma"
+    if sigma is not None and noise_sigma is not None and abs(sigma - noise_sigma) > SIGMA_TOLERANCE:
+        raise InvalidInput(("query", "sigma"),
+                           f"sigma {sigma} and its alias noise_sigma {noise_sigma} disagree")
+    asked = sigma if sigma is not None else noise_sigma
+    chosen = grid_analysis.retest_selection(nursery.db, grid_id, asked, field=field)
+    analysis = grid_analysis.retest(nursery.db, grid_id, selection=chosen)
+    return {**chosen.to_dict(), "analysis": analysis.to_dict()}
 
 
 @router.get("/{grid_id}/figures/{name}.{ext}")

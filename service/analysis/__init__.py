@@ -5,6 +5,7 @@ shape); no database and no HTTP. Every result has ``to_dict()`` returning JSON-s
 values (no NaN, no infinity), so an endpoint can return it as it is.
 """
 
+from .comparisons import AssumptionFailure
 from .curves import Curve, CurvesResult, learning_curves
 from .endvalues import EndValueStats, end_value_stats
 from .figures import (
@@ -17,21 +18,25 @@ from .figures import (
 from .report import markdown_to_html, report_html, report_markdown
 from .retest import RetestAnalysis, retest_analysis
 from .rows import RetestRow, TrialRow
-from .stattests import NOT_ENOUGH_DATA, NotEnoughData
+from .stattests import NOT_ENOUGH_DATA, NotEnoughData, holm
+from .tracking import TrackingErrorStats, tracking_error_stats
 
 __all__ = [
     "FIGURE_NAMES",
     "NOT_ENOUGH_DATA",
+    "AssumptionFailure",
     "Curve",
     "CurvesResult",
     "EndValueStats",
     "NotEnoughData",
     "RetestAnalysis",
     "RetestRow",
+    "TrackingErrorStats",
     "TrialRow",
     "curves_figure",
     "end_value_stats",
     "end_values_figure",
+    "holm",
     "learning_curves",
     "markdown_to_html",
     "render_figure",
@@ -39,4 +44,5 @@ __all__ = [
     "report_markdown",
     "retest_analysis",
     "retest_figure",
+    "tracking_error_stats",
 ]

@@ -4,13 +4,15 @@ Shared by the end-value statistics and the retest (delta fitness): the thesis ru
 same two-level analysis on both. Within a body every pair of conditions
 (controller, learner) is compared with independent tests on the per-experiment values;
 across bodies every pair is compared with a paired t-test on the per-body means,
-using the bodies that have both conditions.
+using the bodies that have both conditions. The per-body tests of one analysis form one
+Holm family, the grouped tests another (each test kind on its own), and the failed
+assumption checks are listed so a reader knows where the rank tests are the safer read.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import combinations
 from typing import Any
 
@@ -28,12 +30,16 @@ from .rows import (
 )
 from .stattests import (
     Comparison,
+    NotEnoughData,
     PairedComparison,
     Summary,
     compare_independent,
     compare_paired,
     summary,
+    with_holm,
 )
+
+ASSUMPTION_ALPHA = 0.05
 
 
 @dataclass(frozen=True)
@@ -95,20 +101,56 @@ class GroupedComparison:
 
 
 @dataclass(frozen=True)
+class AssumptionFailure:
+    """An assumption check with p < 0.05: where the t-test's premise is doubtful.
+
+    ``scope`` is "group" (Shapiro-Wilk of one group; ``b`` is None), "pair" (F-test of
+    a pair within a body) or "grouped" (Shapiro-Wilk of the paired differences over
+    bodies; ``body`` is None). ``prefer`` names the rank test to read instead.
+    """
+
+    check: str
+    scope: str
+    body: str | None
+    a: Condition
+    b: Condition | None
+    p: float
+    prefer: str
+
+    def to_dict(self) -> dict[str, Any]:
+        def cond(c: Condition | None) -> dict[str, str] | None:
+            return None if c is None else {"controller": c[0], "learner": c[1]}
+
+        return {
+            "check": self.check,
+            "scope": self.scope,
+            "body": self.body,
+            "a": cond(self.a),
+            "b": cond(self.b),
+            **json_safe({"p": self.p, "alpha": ASSUMPTION_ALPHA}),
+            "prefer": self.prefer,
+        }
+
+
+@dataclass(frozen=True)
 class ConditionAnalysis:
     """Groups, per-body comparisons and grouped (over bodies) comparisons of one value."""
 
     groups: list[GroupValues]
     per_body: list[BodyComparison]
     grouped: list[GroupedComparison]
+    assumption_failures: list[AssumptionFailure]
 
     def to_dict(self) -> dict[str, Any]:
         return fields_dict(self)
 
 
 def group_values(frame: pd.DataFrame, column: str) -> dict[GroupKey, GroupValues]:
-    """Collect ``column`` per (body, controller, learner), keyed in the thesis' order."""
+    """Collect ``column`` per (body, controller, learner), keyed in the thesis' order;
+    experiments without a finite value (a retest without D_dir, say) are left out."""
     out: dict[GroupKey, GroupValues] = {}
+    values = pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=float)
+    frame = frame[np.isfinite(values)]
     for key, part in frame.groupby(GROUP_COLUMNS, sort=False):
         values = part[column].to_numpy(dtype=float)
         out[key] = GroupValues(
@@ -133,7 +175,16 @@ def per_body_comparisons(groups: Mapping[GroupKey, GroupValues]) -> list[BodyCom
         for ka, kb in combinations(keys, 2):
             result = compare_independent(groups[ka].values, groups[kb].values)
             out.append(BodyComparison(body=body, a=ka[1:], b=kb[1:], result=result))
-    return out
+    return _holm(_holm(out, "t_test"), "mann_whitney")
+
+
+def _holm(comparisons: list[Any], field: str) -> list[Any]:
+    """Holm-correct the ``field`` test of every comparison as one family."""
+    tests = with_holm([getattr(c.result, field) for c in comparisons])
+    return [
+        replace(c, result=replace(c.result, **{field: t}))
+        for c, t in zip(comparisons, tests, strict=True)
+    ]
 
 
 def body_means(groups: Mapping[GroupKey, GroupValues]) -> dict[Condition, dict[str, float]]:
@@ -154,14 +205,52 @@ def grouped_comparisons(groups: Mapping[GroupKey, GroupValues]) -> list[GroupedC
         a = np.array([means[ca][b] for b in bodies], dtype=float)
         b = np.array([means[cb][b] for b in bodies], dtype=float)
         out.append(GroupedComparison(a=ca, b=cb, bodies=bodies, result=compare_paired(a, b)))
+    return _holm(_holm(out, "t_test"), "wilcoxon")
+
+
+def _failed(test: Any) -> bool:
+    return not isinstance(test, NotEnoughData) and test.p < ASSUMPTION_ALPHA
+
+
+def assumption_failures(
+    per_body: list[BodyComparison], grouped: list[GroupedComparison]
+) -> list[AssumptionFailure]:
+    """The failed Shapiro-Wilk (once per group) and F-tests, in the comparisons' order."""
+    out: list[AssumptionFailure] = []
+    seen: set[GroupKey] = set()
+    for c in per_body:
+        for cond, test in ((c.a, c.result.shapiro_a), (c.b, c.result.shapiro_b)):
+            key = (c.body, *cond)
+            if key not in seen and _failed(test):
+                out.append(
+                    AssumptionFailure(
+                        "shapiro_wilk", "group", c.body, cond, None, test.p, "mann_whitney"
+                    )
+                )
+            seen.add(key)
+        if _failed(c.result.f_test):
+            out.append(
+                AssumptionFailure(
+                    "f_test", "pair", c.body, c.a, c.b, c.result.f_test.p, "mann_whitney"
+                )
+            )
+    for g in grouped:
+        test = g.result.shapiro_differences
+        if _failed(test):
+            out.append(
+                AssumptionFailure("shapiro_wilk", "grouped", None, g.a, g.b, test.p, "wilcoxon")
+            )
     return out
 
 
 def analyse_conditions(frame: pd.DataFrame, column: str) -> ConditionAnalysis:
     """The thesis' two-level analysis of one value per experiment (``column`` of frame)."""
     groups = group_values(frame, column)
+    per_body = per_body_comparisons(groups)
+    grouped = grouped_comparisons(groups)
     return ConditionAnalysis(
         groups=list(groups.values()),
-        per_body=per_body_comparisons(groups),
-        grouped=grouped_comparisons(groups),
+        per_body=per_body,
+        grouped=grouped,
+        assumption_failures=assumption_failures(per_body, grouped),
     )

@@ -3,7 +3,8 @@
 The end value of an experiment is its best fitness over all its trials (= the
 best-so-far curve at its last trial). For a still-running grid the end values of the
 unfinished experiments are what they have reached so far; ``partial`` says so, and
-``complete_only=True`` leaves those experiments out instead.
+``complete_only=True`` leaves those experiments out instead (of the tracking-error
+table too, which comes with the end values as it is read beside them).
 """
 
 from __future__ import annotations
@@ -13,14 +14,22 @@ from typing import Any
 
 import pandas as pd
 
-from .comparisons import BodyComparison, GroupedComparison, GroupValues, analyse_conditions
+from .comparisons import (
+    AssumptionFailure,
+    BodyComparison,
+    GroupedComparison,
+    GroupValues,
+    analyse_conditions,
+)
 from .jsonsafe import fields_dict
 from .rows import GROUP_COLUMNS, Completeness, TrialRows, TrialsTotal, completeness, trial_frame
+from .tracking import TrackingErrorStats, tracking_error_stats
 
 
 @dataclass(frozen=True)
 class EndValueStats:
-    """Per-group end values, per-body pair comparisons and grouped paired comparisons."""
+    """Per-group end values, per-body pair comparisons, grouped paired comparisons, the
+    failed assumption checks and the tracking error per group."""
 
     partial: bool
     complete_only: bool
@@ -28,6 +37,8 @@ class EndValueStats:
     groups: list[GroupValues]
     per_body: list[BodyComparison]
     grouped: list[GroupedComparison]
+    assumption_failures: list[AssumptionFailure]
+    tracking_error: TrackingErrorStats
 
     def to_dict(self) -> dict[str, Any]:
         return fields_dict(self)
@@ -58,6 +69,7 @@ def end_value_stats(
     if complete_only and comp.incomplete:
         unfinished = {e["experiment_id"] for e in comp.incomplete}
         ends = ends[~ends["experiment_id"].isin(unfinished)]
+        frame = frame[~frame["experiment_id"].isin(unfinished)]
     analysis = analyse_conditions(ends, "end")
     return EndValueStats(
         partial=comp.partial,
@@ -66,4 +78,6 @@ def end_value_stats(
         groups=analysis.groups,
         per_body=analysis.per_body,
         grouped=analysis.grouped,
+        assumption_failures=analysis.assumption_failures,
+        tracking_error=tracking_error_stats(frame),
     )

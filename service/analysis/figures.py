@@ -21,9 +21,11 @@ from matplotlib.figure import Figure
 from .curves import CurvesResult
 from .endvalues import EndValueStats
 from .labels import (
+    condition_colour,
     condition_label,
-    controller_colour,
+    learner_hatch,
     learner_linestyle,
+    noise_text,
     several_learners,
 )
 from .retest import RetestAnalysis
@@ -85,7 +87,7 @@ def curves_figure(curves: CurvesResult, fmt: FigureFormat = "png") -> bytes:
     for c in curves.curves:
         ax = panels[c.body]
         x = np.asarray(c.trials, dtype=float)
-        colour = controller_colour(c.controller)
+        colour = condition_colour((c.controller, c.learner))
         label = condition_label((c.controller, c.learner), named)
         ax.plot(x, c.mean, color=colour, linestyle=learner_linestyle(c.learner), label=label)
         lo, hi = _floats(c.lower), _floats(c.upper)
@@ -111,16 +113,18 @@ def curves_figure(curves: CurvesResult, fmt: FigureFormat = "png") -> bytes:
         handles, labels = ax.get_legend_handles_labels()
         for handle, lab in zip(handles, labels, strict=True):
             seen.setdefault(lab, handle)
+    ncol = min(len(seen), 6)  # up to 18 conditions: wrap the legend into rows
+    legend_rows = math.ceil(len(seen) / max(ncol, 1))
     fig.legend(
         list(seen.values()),
         list(seen.keys()),
         loc="lower center",
-        ncol=len(seen),
+        ncol=max(ncol, 1),
         bbox_to_anchor=(0.5, -0.02),
         frameon=False,
     )
     fig.suptitle(f"{title}: mean and {pct} confidence band over runs")
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.tight_layout(rect=(0, min(0.3, 0.05 * legend_rows), 1, 1))
     return _render(fig, fmt)
 
 
@@ -162,9 +166,9 @@ def end_values_figure(stats: EndValueStats, fmt: FigureFormat = "png") -> bytes:
                 width=width * 0.95,
                 yerr=errs,
                 capsize=3,
-                color=controller_colour(cond[0]),
+                color=condition_colour(cond),
                 label=condition_label(cond, named),
-                hatch="//" if cond[1] == "random" else None,
+                hatch=learner_hatch(cond[1]),
             )
     span = max([abs(v) for v in top.values()] + [1e-9])
     step = 0.07 * span
@@ -185,7 +189,7 @@ def end_values_figure(stats: EndValueStats, fmt: FigureFormat = "png") -> bytes:
     ax.set_xticks(range(len(bodies)), bodies)
     ax.set_ylabel("end fitness, m² (mean ± SD)")
     ax.set_title(title)
-    ax.legend(frameon=False, fontsize=8)
+    ax.legend(frameon=False, fontsize=8, ncol=1 if len(conditions) <= 6 else 2)
     notes = [g for g in stats.groups if g.summary.n < 2]
     if notes:
         ax.text(
@@ -207,8 +211,9 @@ def _light(colour: str) -> tuple[float, float, float, float]:
 
 def retest_figure(retest: RetestAnalysis, fmt: FigureFormat = "png") -> bytes:
     """Thesis Fig. 11: box plots of fitness, D_dir and D_dev per body and condition,
-    without noise (light) and with noise (dark)."""
+    without noise (light) and with noise (dark); the title names sigma and repeats."""
     title = "Retest of the best trials without (light) and with (dark) noise"
+    title += f" ({noise_text(retest.sigma, retest.repeats)})"
     if not retest.experiments:
         return _note_figure(title, "no data", fmt)
     bodies = sorted({e.body for e in retest.experiments}, key=body_sort_key)
@@ -230,7 +235,7 @@ def retest_figure(retest: RetestAnalysis, fmt: FigureFormat = "png") -> bytes:
                 ]
                 if not exps:
                     continue
-                colour = controller_colour(cond[0])
+                colour = condition_colour(cond)
                 data += [
                     [e.original[metric] for e in exps if e.original[metric] is not None],
                     [e.noisy[metric] for e in exps if e.noisy[metric] is not None],

@@ -8,16 +8,29 @@ from .rows import Condition
 
 CONTROLLER_LABELS = {
     "open_loop": "OL",
+    "p_feedback": "P feedback",
     "imc_vanilla": "IMC vanilla",
     "imc_reservoir": "IMC reservoir",
+    "imc_vanilla_residual": "IMC vanilla residual",
+    "imc_reservoir_residual": "IMC reservoir residual",
 }
+# matplotlib's tab10 as hex (blue, orange, red, green, purple, brown), so shades can be
+# mixed here without importing matplotlib into the report.
 CONTROLLER_COLOURS = {
-    "open_loop": "tab:blue",
-    "imc_vanilla": "tab:red",
-    "imc_reservoir": "tab:green",
+    "open_loop": "#1f77b4",
+    "p_feedback": "#ff7f0e",
+    "imc_vanilla": "#d62728",
+    "imc_reservoir": "#2ca02c",
+    "imc_vanilla_residual": "#9467bd",
+    "imc_reservoir_residual": "#8c564b",
 }
-LEARNER_LINESTYLES = {"bo": "-", "random": "--"}
-_SPARE_COLOURS = ("tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
+LEARNER_LINESTYLES = {"bo": "-", "random": "--", "local": "-."}
+LEARNER_HATCHES = {"bo": None, "random": "//", "local": ".."}
+# How far a learner's shade moves its controller's colour: > 0 towards white, < 0
+# towards black. BO keeps the thesis' colour; the others get their own shade.
+LEARNER_SHADES = {"bo": 0.0, "random": 0.45, "local": -0.4}
+_OTHER_SHADES = (0.25, -0.2, 0.6)
+_SPARE_COLOURS = ("#e377c2", "#bcbd22", "#17becf", "#7f7f7f")
 
 
 def controller_label(controller: str) -> str:
@@ -37,12 +50,42 @@ def several_learners(conditions: Iterable[Condition]) -> bool:
 
 
 def controller_colour(controller: str) -> str:
-    """Blue for open-loop, red for IMC vanilla, green for IMC reservoir (thesis Fig. 9)."""
+    """Blue for open-loop, red for IMC vanilla, green for IMC reservoir (thesis Fig. 9),
+    a colour of its own for every other known controller, a spare one otherwise."""
     if controller in CONTROLLER_COLOURS:
         return CONTROLLER_COLOURS[controller]
     return _SPARE_COLOURS[sum(map(ord, controller)) % len(_SPARE_COLOURS)]
 
 
+def _shade(colour: str, amount: float) -> str:
+    rgb = [int(colour[i : i + 2], 16) for i in (1, 3, 5)]
+    target = 255 if amount > 0 else 0
+    mixed = [round(c + (target - c) * abs(amount)) for c in rgb]
+    return "#" + "".join(f"{c:02x}" for c in mixed)
+
+
+def condition_colour(condition: Condition) -> str:
+    """The controller's colour in the learner's shade (BO: the colour itself), so two
+    learners of one controller never share a colour."""
+    controller, learner = condition
+    if learner in LEARNER_SHADES:
+        amount = LEARNER_SHADES[learner]
+    else:
+        amount = _OTHER_SHADES[sum(map(ord, learner)) % len(_OTHER_SHADES)]
+    return _shade(controller_colour(controller), amount)
+
+
 def learner_linestyle(learner: str) -> str:
-    """Solid for BO, dashed for random search, dotted for anything else."""
+    """Solid for BO, dashed for random search, dash-dot for local search, dotted else."""
     return LEARNER_LINESTYLES.get(learner, ":")
+
+
+def learner_hatch(learner: str) -> str | None:
+    """Bar hatching that tells the learners apart in print: none for BO."""
+    return LEARNER_HATCHES.get(learner, "xx")
+
+
+def noise_text(sigma: float | None, repeats: int) -> str:
+    """ "noise sigma 0.05, 5 repeats": what a retest figure or table was measured at."""
+    level = "noise sigma unknown" if sigma is None else f"noise sigma {sigma:g}"
+    return f"{level}, {repeats} repeat{'' if repeats == 1 else 's'}"

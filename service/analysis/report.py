@@ -2,9 +2,12 @@
 
 Table 4 (grouped comparison of end values, paired over bodies) keeps the thesis'
 shape: one column per pair of conditions, rows for each side's mean +- SD, t, p and
-Cohen's d. Table 5 (delta fitness under noise) has one row per body, a column per
-condition with its mean delta +- SD, p and d per pair, and a "Grouped" row from the
-paired test over bodies. The HTML is converted from the Markdown by the small
+Cohen's d (the pooled-SD d the thesis reports, and d_z beside it). Table 5 (delta
+fitness under noise) has one row per body, a column per condition with its mean delta
++- SD, p and d per pair, and a "Grouped" row from the paired test over bodies; delta
+D_dir gets the same table. Every p comes with its Holm-Bonferroni correction, every
+t-test with its rank test, and the failed assumption checks are listed so a reader
+knows which of the two to read. The HTML is converted from the Markdown by the small
 converter below (only the constructs this report writes), so no dependency is added.
 """
 
@@ -15,22 +18,32 @@ import re
 from collections.abc import Mapping, Sequence
 from itertools import combinations
 
-from .comparisons import BodyComparison, GroupedComparison, GroupValues, body_means
+from .comparisons import (
+    AssumptionFailure,
+    BodyComparison,
+    ConditionAnalysis,
+    GroupedComparison,
+    GroupValues,
+    body_means,
+)
 from .curves import CurvesResult
 from .endvalues import EndValueStats
-from .labels import condition_label, several_learners
+from .labels import condition_label, noise_text, several_learners
 from .retest import RetestAnalysis
 from .rows import Completeness, Condition, body_sort_key, condition_sort_key
 from .stattests import (
     EffectSize,
     FTest,
+    MannWhitney,
     NotEnoughData,
     ShapiroWilk,
     Summary,
     TTest,
+    Wilcoxon,
     stars,
     summary,
 )
+from .tracking import TrackingErrorStats
 
 NA = "not enough data"
 
@@ -63,8 +76,21 @@ def fmt_t(test: TTest | NotEnoughData) -> str:
     return NA if isinstance(test, NotEnoughData) else f"{test.t:.2f} ({test.df})"
 
 
-def fmt_test_p(test: TTest | FTest | ShapiroWilk | NotEnoughData) -> str:
+def fmt_test_p(
+    test: TTest | FTest | ShapiroWilk | MannWhitney | Wilcoxon | NotEnoughData,
+) -> str:
     return NA if isinstance(test, NotEnoughData) else fmt_p(test.p)
+
+
+def fmt_holm(test: TTest | MannWhitney | Wilcoxon | NotEnoughData) -> str:
+    """The Holm-adjusted p with its stars ("n/a" where no family was formed)."""
+    if isinstance(test, NotEnoughData):
+        return NA
+    return "n/a" if test.p_holm is None else fmt_p(test.p_holm)
+
+
+def fmt_u(test: MannWhitney | NotEnoughData) -> str:
+    return NA if isinstance(test, NotEnoughData) else f"{test.u:g}"
 
 
 def fmt_d(effect: EffectSize | NotEnoughData) -> str:
@@ -163,7 +189,13 @@ def _grouped_table(grouped: Sequence[GroupedComparison], named: bool) -> list[st
         ["Bodies"] + [str(len(g.bodies)) for g in grouped],
         ["t (df)"] + [fmt_t(g.result.t_test) for g in grouped],
         ["p-value"] + [fmt_test_p(g.result.t_test) for g in grouped],
-        ["Cohen's d"] + [fmt_d(g.result.cohens_d) for g in grouped],
+        ["p (Holm)"] + [fmt_holm(g.result.t_test) for g in grouped],
+        ["Cohen's d (pooled SD)"] + [fmt_d(g.result.cohens_d_pooled) for g in grouped],
+        ["Cohen's d_z"] + [fmt_d(g.result.cohens_d_z) for g in grouped],
+        ["Wilcoxon p"] + [fmt_test_p(g.result.wilcoxon) for g in grouped],
+        ["Wilcoxon p (Holm)"] + [fmt_holm(g.result.wilcoxon) for g in grouped],
+        ["Shapiro-Wilk p (differences)"]
+        + [fmt_test_p(g.result.shapiro_differences) for g in grouped],
     ]
     return table(header, rows)
 
@@ -182,7 +214,11 @@ def _per_body_table(per_body: Sequence[BodyComparison], named: bool) -> list[str
                 f"{fmt_summary(r.b)} (n={r.b.n})",
                 fmt_t(r.t_test),
                 fmt_test_p(r.t_test),
+                fmt_holm(r.t_test),
                 fmt_d(r.cohens_d),
+                fmt_u(r.mann_whitney),
+                fmt_test_p(r.mann_whitney),
+                fmt_holm(r.mann_whitney),
                 fmt_test_p(r.shapiro_a),
                 fmt_test_p(r.shapiro_b),
                 fmt_f(r.f_test),
@@ -195,12 +231,102 @@ def _per_body_table(per_body: Sequence[BodyComparison], named: bool) -> list[str
         "b: mean ± SD",
         "t (df)",
         "p-value",
+        "p (Holm)",
         "Cohen's d",
+        "Mann-Whitney U",
+        "U p-value",
+        "U p (Holm)",
         "Shapiro-Wilk p (a)",
         "Shapiro-Wilk p (b)",
         "F (df), p",
     ]
     return table(header, rows)
+
+
+def _family_note(analysis: ConditionAnalysis) -> list[str]:
+    """How many tests each Holm family holds (the "not enough data" ones are not in it)."""
+
+    def count(tests: list[object]) -> int:
+        return sum(not isinstance(t, NotEnoughData) for t in tests)
+
+    per_t = count([c.result.t_test for c in analysis.per_body])
+    per_u = count([c.result.mann_whitney for c in analysis.per_body])
+    grp_t = count([g.result.t_test for g in analysis.grouped])
+    grp_w = count([g.result.wilcoxon for g in analysis.grouped])
+    return [
+        f"Holm-Bonferroni families, each corrected on its own: per-body t-tests {per_t}, "
+        f"per-body Mann-Whitney U {per_u}, grouped paired t-tests {grp_t}, grouped "
+        f"Wilcoxon signed-rank {grp_w}.",
+        "",
+    ]
+
+
+def _where(f: AssumptionFailure, named: bool) -> str:
+    if f.b is None:
+        return f"{f.body}, {condition_label(f.a, named)}"
+    pair = f"{condition_label(f.a, named)} vs {condition_label(f.b, named)}"
+    return pair + ("" if f.body is None else f" in {f.body}")
+
+
+ASSUMPTION_NAMES = {
+    ("shapiro_wilk", "group"): "Shapiro-Wilk (normality of the group)",
+    ("f_test", "pair"): "F-test (equal variances)",
+    ("shapiro_wilk", "grouped"): "Shapiro-Wilk (normality of the paired differences)",
+}
+PREFER_NAMES = {"mann_whitney": "Mann-Whitney U", "wilcoxon": "Wilcoxon signed-rank"}
+
+
+def _assumption_lines(failures: Sequence[AssumptionFailure], named: bool) -> list[str]:
+    lines = ["#### Assumption checks", ""]
+    if not failures:
+        return lines + [
+            "No assumption check failed at p < 0.05 (checks with not enough data are not counted).",
+            "",
+        ]
+    lines += [
+        f"{len(failures)} assumption check(s) failed at p < 0.05: for these the rank "
+        "test beside the t-test is the safer read.",
+        "",
+    ]
+    rows = [
+        [
+            ASSUMPTION_NAMES.get((f.check, f.scope), f.check),
+            _where(f, named),
+            fmt_p(f.p),
+            PREFER_NAMES.get(f.prefer, f.prefer),
+        ]
+        for f in failures
+    ]
+    return lines + table(["Check", "Where", "p-value", "Prefer"], rows)
+
+
+def _tracking_section(tracking: TrackingErrorStats, named: bool) -> list[str]:
+    lines = ["## Tracking error", ""]
+    if not tracking.groups:
+        return lines + ["No tracking error recorded.", ""]
+    lines += [
+        "Per experiment: the mean tracking error over all its trials and over its last "
+        f"{tracking.last_trials}; mean ± SD over the experiments of each group.",
+        "",
+    ]
+    rows = [
+        [
+            g.body,
+            condition_label((g.controller, g.learner), named),
+            g.experiments,
+            fmt_summary(g.all_trials),
+            fmt_summary(g.last_trials),
+        ]
+        for g in tracking.groups
+    ]
+    header = [
+        "Body",
+        "Condition",
+        "Experiments",
+        "All trials: mean ± SD",
+        f"Last {tracking.last_trials} trials: mean ± SD",
+    ]
+    return lines + table(header, rows)
 
 
 def _end_values_section(stats: EndValueStats, figures: Mapping[str, str]) -> list[str]:
@@ -216,17 +342,28 @@ def _end_values_section(stats: EndValueStats, figures: Mapping[str, str]) -> lis
     lines += ["Paired t-test on the per-body means; mean ± SD over those bodies.", ""]
     lines += _grouped_table(stats.grouped, named)
     lines += ["### Per-body comparisons", ""]
-    lines += ["Student's independent t-test (equal variances); Cohen's d with the pooled SD.", ""]
+    lines += [
+        "Student's independent t-test (equal variances); Cohen's d with the pooled SD; "
+        "the two-sided Mann-Whitney U test beside it.",
+        "",
+    ]
     lines += _per_body_table(stats.per_body, named)
+    analysis = ConditionAnalysis(
+        stats.groups, stats.per_body, stats.grouped, stats.assumption_failures
+    )
+    lines += _family_note(analysis)
+    lines += _assumption_lines(stats.assumption_failures, named)
+    if stats.tracking_error.groups:
+        lines += _tracking_section(stats.tracking_error, named)
     return lines
 
 
-def _delta_table(retest: RetestAnalysis, named: bool) -> list[str]:
-    conditions = _conditions(retest.groups)
+def _delta_table(analysis: ConditionAnalysis, named: bool) -> list[str]:
+    conditions = _conditions(analysis.groups)
     pairs = list(combinations(conditions, 2))
-    bodies = sorted({g.body for g in retest.groups}, key=body_sort_key)
-    index = {(g.body, g.controller, g.learner): g for g in retest.groups}
-    by_pair = {(c.body, c.a, c.b): c for c in retest.per_body}
+    bodies = sorted({g.body for g in analysis.groups}, key=body_sort_key)
+    index = {(g.body, g.controller, g.learner): g for g in analysis.groups}
+    by_pair = {(c.body, c.a, c.b): c for c in analysis.per_body}
     one_pair = len(pairs) == 1
 
     def pair_name(a: Condition, b: Condition) -> str:
@@ -234,7 +371,8 @@ def _delta_table(retest: RetestAnalysis, named: bool) -> list[str]:
 
     header: list[object] = ["Body"] + [f"Δ {condition_label(c, named)}" for c in conditions]
     for a, b in pairs:
-        header += [f"p-value{pair_name(a, b)}", f"d{pair_name(a, b)}"]
+        name = pair_name(a, b)
+        header += [f"p-value{name}", f"p (Holm){name}", f"d{name}"]
     rows = []
     for body in bodies:
         cells: list[object] = []
@@ -245,22 +383,47 @@ def _delta_table(retest: RetestAnalysis, named: bool) -> list[str]:
         for a, b in pairs:
             comp = by_pair.get((body, a, b))
             if comp is None:
-                cells += ["", ""]
+                cells += ["", "", ""]
                 continue
-            cells += [fmt_test_p(comp.result.t_test), fmt_d(comp.result.cohens_d)]
-            significant |= bool(getattr(comp.result.t_test, "stars", ""))
+            t = comp.result.t_test
+            cells += [fmt_test_p(t), fmt_holm(t), fmt_d(comp.result.cohens_d)]
+            significant |= bool(getattr(t, "stars", ""))
         rows.append([body + ("*" if significant else ""), *cells])
-    grouped = {(g.a, g.b): g for g in retest.grouped}
+    grouped = {(g.a, g.b): g for g in analysis.grouped}
     row: list[object] = ["Grouped"]
-    means = body_means({(g.body, g.controller, g.learner): g for g in retest.groups})
+    means = body_means({(g.body, g.controller, g.learner): g for g in analysis.groups})
     for cond in conditions:
         side = summary(list(means.get(cond, {}).values()))
         row.append(fmt_summary(side))
     for a, b in pairs:
         g = grouped.get((a, b))
-        row += ["", ""] if g is None else [fmt_test_p(g.result.t_test), fmt_d(g.result.cohens_d)]
+        if g is None:
+            row += ["", "", ""]
+        else:
+            t = g.result.t_test
+            row += [fmt_test_p(t), fmt_holm(t), fmt_d(g.result.cohens_d_pooled)]
     rows.append(row)
     return table(header, rows)
+
+
+def _delta_lines(analysis: ConditionAnalysis, named: bool, what: str, title: str) -> list[str]:
+    lines = [f"### {title}", ""]
+    if not analysis.groups:
+        return lines + [f"No {what} to compare.", ""]
+    lines += [
+        f"Δ = noisy − original {what}. Per body: Student's independent t-test and "
+        f"pooled-SD Cohen's d; Grouped: paired t-test on the per-body mean Δ (mean ± SD "
+        "over the bodies of a pair) and the pooled-SD d of those means.",
+        "",
+    ]
+    lines += _delta_table(analysis, named)
+    lines += [f"#### Grouped comparison of Δ {what} over bodies", ""]
+    lines += _grouped_table(analysis.grouped, named)
+    lines += [f"#### Per-body comparisons of Δ {what}", ""]
+    lines += _per_body_table(analysis.per_body, named)
+    lines += _family_note(analysis)
+    lines += _assumption_lines(analysis.assumption_failures, named)
+    return lines
 
 
 def _retest_section(retest: RetestAnalysis, figures: Mapping[str, str]) -> list[str]:
@@ -268,16 +431,21 @@ def _retest_section(retest: RetestAnalysis, figures: Mapping[str, str]) -> list[
     _figure(lines, figures, "retest", "Noise retest")
     if not retest.experiments:
         return lines + ["No retest data.", ""]
-    named = several_learners(_conditions(retest.groups))
-    lines += ["### Delta fitness per body (thesis Table 5)", ""]
+    noise = noise_text(retest.sigma, retest.repeats)
     lines += [
-        "Δ = noisy − original: a negative Δ means the fitness fell under noise. Per body: "
-        "Student's independent t-test and pooled-SD Cohen's d; Grouped: paired t-test on "
-        "the per-body mean Δ (mean ± SD over the bodies of a pair) and paired d.",
+        f"{noise[0].upper()}{noise[1:]} per experiment (the repeats of an experiment, each "
+        "a fresh noise stream, are averaged into one value).",
         "",
     ]
-    lines += _delta_table(retest, named)
+    named = several_learners(_conditions(retest.groups))
+    fitness = ConditionAnalysis(
+        retest.groups, retest.per_body, retest.grouped, retest.assumption_failures
+    )
+    lines += ["A negative Δ fitness means the fitness fell under noise.", ""]
+    lines += _delta_lines(fitness, named, "fitness", "Delta fitness per body (thesis Table 5)")
+    lines += _delta_lines(retest.delta_d_dir, named, "D_dir", "Delta D_dir per body")
     lines += ["### Metrics without and with noise (mean ± SD)", ""]
+    lines += ["Relative Δ: each experiment's Δ / original (none where the original is 0).", ""]
     rows = [
         [
             m.body,
@@ -287,10 +455,12 @@ def _retest_section(retest: RetestAnalysis, figures: Mapping[str, str]) -> list[
             fmt_summary(m.original),
             fmt_summary(m.noisy),
             fmt_summary(m.delta),
+            fmt_summary(m.relative_delta),
         ]
         for m in retest.metrics
     ]
-    lines += table(["Body", "Condition", "Metric", "n", "Original", "Noisy", "Δ"], rows)
+    header = ["Body", "Condition", "Metric", "n", "Original", "Noisy", "Δ", "Relative Δ"]
+    lines += table(header, rows)
     return lines
 
 
@@ -300,9 +470,15 @@ NOTES = [
     "- End value: the best fitness of an experiment over all its trials.",
     "- Independent t-test: Student's, equal variances, df = n_a + n_b − 2; "
     "Cohen's d = (mean_a − mean_b) / pooled SD.",
-    "- Paired t-test over bodies: df = bodies − 1; paired d = mean of the differences / "
-    "SD of the differences.",
-    "- F-test: F = var_a / var_b, two-sided p. Shapiro-Wilk needs n ≥ 3.",
+    "- Paired t-test over bodies: df = bodies − 1. Cohen's d (pooled SD), the thesis' "
+    "grouped d: (mean_a − mean_b) / pooled SD of the two samples of per-body means; "
+    "Cohen's d_z: mean of the differences / SD of the differences.",
+    "- Rank tests (two-sided): Mann-Whitney U beside each per-body t-test, Wilcoxon "
+    "signed-rank beside each grouped paired t-test.",
+    "- p (Holm): Holm-Bonferroni step-down adjustment within a family (all per-body tests "
+    "of one kind in one table, or all grouped tests of one kind); stars as for p.",
+    "- F-test: F = var_a / var_b, two-sided p. Shapiro-Wilk needs n ≥ 3. An assumption "
+    "check fails at p < 0.05.",
     "- d keeps its sign: positive where a (the first of a pair) is the larger.",
     '- Stars: * p < 0.05, ** p < 0.01. "not enough data": a group with n < 2 or zero variance.',
     "",

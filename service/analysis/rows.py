@@ -11,20 +11,23 @@ Trial rows (one per finished trial)::
 
     experiment_id  hashable  id of the experiment (same for all its trials)
     body           str       e.g. "spider"
-    controller     str       "open_loop" | "imc_vanilla" | "imc_reservoir"
-    learner        str       "bo" | "random"
+    controller     str       "open_loop" | "p_feedback" | "imc_vanilla" | "imc_reservoir"
+                             | "imc_vanilla_residual" | "imc_reservoir_residual"
+    learner        str       "bo" | "random" | "local"
     run            int       run index within (body, controller, learner)
     number         int       1-based trial number within the experiment
     fitness        float     fitness of that trial
+    tracking_error float     optional: the trial's tracking error (None where not measured)
 
 Retest rows (one per retested experiment: its best trial replayed with noise)::
 
     experiment_id, body, controller, learner,
     original_fitness, original_d_dir, original_d_dev,   floats (D_dir, D_dev may be None)
     noisy_fitness, noisy_d_dir, noisy_d_dev,
-    run (optional int)
+    run (optional int), noise_sigma (optional float), repeat (optional int)
 
-    Several rows of one experiment (replays with other noise seeds) are averaged.
+    Several rows of one experiment (repeats with fresh noise streams) are averaged;
+    all rows must share one noise_sigma.
 
 Per-experiment ``trials_total`` (the number of trials the experiment is meant to have)
 is passed separately, as a mapping experiment_id -> total or one int for all; an
@@ -43,11 +46,19 @@ import numpy as np
 import pandas as pd
 
 BODY_ORDER = ("spider", "gecko", "snake", "babya", "babyb", "6677")
-CONTROLLER_ORDER = ("open_loop", "imc_vanilla", "imc_reservoir")
-LEARNER_ORDER = ("bo", "random")
+CONTROLLER_ORDER = (
+    "open_loop",
+    "p_feedback",
+    "imc_vanilla",
+    "imc_reservoir",
+    "imc_vanilla_residual",
+    "imc_reservoir_residual",
+)
+LEARNER_ORDER = ("bo", "random", "local")
 GROUP_COLUMNS = ["body", "controller", "learner"]
 
 TRIAL_COLUMNS = ["experiment_id", "body", "controller", "learner", "run", "number", "fitness"]
+TRACKING_ERROR = "tracking_error"  # optional trial column
 RETEST_METRICS = ("fitness", "d_dir", "d_dev")
 RETEST_COLUMNS = [
     "experiment_id",
@@ -70,6 +81,7 @@ class TrialRow:
     run: int
     number: int
     fitness: float
+    tracking_error: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,6 +99,8 @@ class RetestRow:
     noisy_d_dir: float | None
     noisy_d_dev: float | None
     run: int | None = None
+    noise_sigma: float | None = None
+    repeat: int | None = None
 
 
 TrialRows: TypeAlias = pd.DataFrame | Iterable[TrialRow | Mapping[str, Any]]
@@ -129,11 +143,17 @@ def trial_frame(rows: TrialRows) -> pd.DataFrame:
     """Validated trial rows as a DataFrame sorted by experiment and trial number.
 
     Rows whose fitness is missing or not finite are dropped (a failed trial has no
-    fitness to average). Raises ValueError on a missing column, a trial number below 1,
+    fitness to average). The optional ``tracking_error`` column is kept where given
+    (NaN where missing). Raises ValueError on a missing column, a trial number below 1,
     a duplicated (experiment_id, number) or an experiment whose body, controller,
     learner or run differs between its rows.
     """
-    frame = _frame(rows, TRIAL_COLUMNS, "trial")[TRIAL_COLUMNS].copy()
+    frame = _frame(rows, TRIAL_COLUMNS, "trial")
+    keep = TRIAL_COLUMNS + ([TRACKING_ERROR] if TRACKING_ERROR in frame.columns else [])
+    frame = frame[keep].copy()
+    if TRACKING_ERROR in frame.columns:
+        tracking = pd.to_numeric(frame[TRACKING_ERROR], errors="coerce").astype(float)
+        frame[TRACKING_ERROR] = tracking.where(np.isfinite(tracking.to_numpy()))
     frame["fitness"] = pd.to_numeric(frame["fitness"], errors="coerce").astype(float)
     frame = frame[np.isfinite(frame["fitness"].to_numpy())]
     frame["number"] = frame["number"].astype(int)
@@ -154,32 +174,42 @@ def retest_frame(rows: RetestRows) -> pd.DataFrame:
     """Validated retest rows as a DataFrame, one row per experiment.
 
     A row without a finite original or noisy fitness is dropped; a missing D_dir or
-    D_dev stays NaN (the summaries skip it). An experiment replayed several times (the
-    database allows one retest per noise seed) is averaged into one row, with the count
-    in ``replays``: the experiment, not the replay, is the unit the tests count (N_e).
+    D_dev stays NaN (the summaries skip it). An experiment replayed several times
+    (repeats at one sigma, each a fresh noise stream) is averaged into one row, with the
+    count in ``replays``: the experiment, not the replay, is the unit the tests count
+    (N_e). ``noise_sigma`` is kept (NaN where not given); rows of several sigmas are
+    refused with a ValueError, as averaging over them would mix two experiments.
     """
     frame = _frame(rows, RETEST_COLUMNS, "retest")
-    keep = RETEST_COLUMNS + (["run"] if "run" in frame.columns else [])
-    frame = frame[keep].copy()
-    if "run" not in frame.columns:
-        frame["run"] = np.nan
+    optional = [c for c in ("run", "noise_sigma") if c in frame.columns]
+    frame = frame[RETEST_COLUMNS + optional].copy()
+    for col in ("run", "noise_sigma"):
+        frame[col] = pd.to_numeric(frame[col], errors="coerce") if col in frame else np.nan
     values = [c for c in RETEST_COLUMNS if c.startswith(("original_", "noisy_"))]
     for col in values:
         frame[col] = pd.to_numeric(frame[col], errors="coerce").astype(float)
     for col in GROUP_COLUMNS:
         frame[col] = frame[col].astype(str)
-    frame["run"] = pd.to_numeric(frame["run"], errors="coerce")
     fitness = frame[["original_fitness", "noisy_fitness"]].to_numpy()
     frame = frame[np.isfinite(fitness).all(axis=1)]
     frame[values] = frame[values].where(np.isfinite(frame[values].to_numpy()))
+    sigmas = sorted({float(x) for x in frame["noise_sigma"].dropna()})
+    if len(sigmas) > 1 or (sigmas and frame["noise_sigma"].isna().any()):
+        named = ", ".join(f"{x:g}" for x in sigmas)
+        raise ValueError(
+            f"retest rows mix noise sigmas ({named}"
+            + (" and rows without one" if frame["noise_sigma"].isna().any() else "")
+            + "); analyse one sigma at a time"
+        )
     per_exp = frame.groupby("experiment_id", sort=False)[[*GROUP_COLUMNS, "run"]].nunique()
     if (per_exp > 1).any(axis=None):
         raise ValueError("an experiment's retest rows disagree on body, controller, learner or run")
     agg: dict[str, tuple[str, str]] = {c: (c, "first") for c in [*GROUP_COLUMNS, "run"]}
+    agg["noise_sigma"] = ("noise_sigma", "first")
     agg |= {c: (c, "mean") for c in values}
     agg["replays"] = ("original_fitness", "size")
     out = frame.groupby("experiment_id", sort=False).agg(**agg).reset_index()
-    return out[["experiment_id", *GROUP_COLUMNS, "run", *values, "replays"]]
+    return out[["experiment_id", *GROUP_COLUMNS, "run", "noise_sigma", *values, "replays"]]
 
 
 @dataclass(frozen=True)

@@ -10,9 +10,15 @@ Conventions (the thesis names the tests, not every formula):
   sqrt(((n_a - 1) var_a + (n_b - 1) var_b) / (n_a + n_b - 2)), variances with ddof=1;
 * paired t-test: over pairs (a_i, b_i), df = n - 1;
 * Cohen's d (paired, often written d_z): mean(a - b) / sd(a - b, ddof=1);
+* Cohen's d over bodies (the thesis' grouped d): the independent form on the two
+  samples of per-body means, reported beside d_z so either can be quoted;
 * F-test of variances: F = var_a / var_b, df = (n_a - 1, n_b - 1), two-sided
   p = 2 * min(P(F' <= F), P(F' >= F)), capped at 1;
-* Shapiro-Wilk: needs n >= 3.
+* Shapiro-Wilk: needs n >= 3;
+* Mann-Whitney U (beside the independent t-test) and Wilcoxon signed-rank (beside the
+  paired one): two-sided, as scipy computes them, for when normality is doubtful;
+* Holm-Bonferroni: step-down adjusted p over a family of tests (``holm``); a test
+  carries ``p_holm`` once its family is known, None before.
 
 d keeps its sign (positive: a larger than b). A group with n < 2 or zero variance
 (range within 1e-10 of the magnitude of its values)
@@ -23,8 +29,10 @@ need n >= 2 and a non-zero spread.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any, TypeVar
 
 import numpy as np
 from scipy import stats as sps
@@ -65,6 +73,8 @@ class TTest:
     df: int
     p: float
     stars: str
+    p_holm: float | None = None
+    holm_stars: str = ""
     status: str = "ok"
 
     def to_dict(self) -> dict[str, Any]:
@@ -102,6 +112,37 @@ class ShapiroWilk:
 
     w: float
     p: float
+    status: str = "ok"
+
+    def to_dict(self) -> dict[str, Any]:
+        return fields_dict(self)
+
+
+@dataclass(frozen=True)
+class MannWhitney:
+    """Two-sided Mann-Whitney U test; ``u`` is the U statistic of sample a."""
+
+    u: float
+    p: float
+    stars: str
+    p_holm: float | None = None
+    holm_stars: str = ""
+    status: str = "ok"
+
+    def to_dict(self) -> dict[str, Any]:
+        return fields_dict(self)
+
+
+@dataclass(frozen=True)
+class Wilcoxon:
+    """Two-sided Wilcoxon signed-rank test of the paired differences a - b."""
+
+    w: float
+    n: int
+    p: float
+    stars: str
+    p_holm: float | None = None
+    holm_stars: str = ""
     status: str = "ok"
 
     def to_dict(self) -> dict[str, Any]:
@@ -205,6 +246,67 @@ def paired_d(a: Any, b: Any) -> EffectSize | NotEnoughData:
     return EffectSize(d=float(np.mean(diff) / np.std(diff, ddof=1)))
 
 
+def mann_whitney(a: Any, b: Any) -> MannWhitney | NotEnoughData:
+    """Two-sided Mann-Whitney U test; needs n >= 2 per group and not all values equal."""
+    xa, xb = _array(a), _array(b)
+    for name, x in (("a", xa), ("b", xb)):
+        if x.size < 2:
+            return NotEnoughData(f"group {name} has n={x.size} (needs n >= 2)")
+    if _constant(np.concatenate([xa, xb])):
+        return NotEnoughData("all values of both groups are equal")
+    res = sps.mannwhitneyu(xa, xb, alternative="two-sided")
+    p = float(res.pvalue)
+    if not np.isfinite(p):
+        return NotEnoughData("the Mann-Whitney U test is undefined for these samples")
+    return MannWhitney(u=float(res.statistic), p=p, stars=stars(p))
+
+
+def wilcoxon_signed_rank(a: Any, b: Any) -> Wilcoxon | NotEnoughData:
+    """Two-sided Wilcoxon signed-rank test over (a_i, b_i); zero differences are dropped
+    (scipy's default), so it needs two non-zero differences."""
+    xa, xb = _array(a), _array(b)
+    if xa.size != xb.size:
+        raise ValueError("paired samples must have the same length")
+    nonzero = int(np.count_nonzero(xa - xb))
+    if nonzero < 2:
+        return NotEnoughData(f"{nonzero} non-zero paired difference(s) (needs >= 2)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = sps.wilcoxon(xa, xb, alternative="two-sided")
+    p = float(res.pvalue)
+    if not np.isfinite(p):
+        return NotEnoughData("the Wilcoxon signed-rank test is undefined for these pairs")
+    return Wilcoxon(w=float(res.statistic), n=nonzero, p=p, stars=stars(p))
+
+
+def holm(pvalues: Sequence[float]) -> list[float]:
+    """Holm-Bonferroni adjusted p-values, in the order given: the k-th smallest p times
+    (m - k + 1), made non-decreasing in that order and capped at 1."""
+    p = np.asarray(pvalues, dtype=float).ravel()
+    if p.size and (not np.isfinite(p).all() or (p < 0).any() or (p > 1).any()):
+        raise ValueError("p-values must be finite and within [0, 1]")
+    m = p.size
+    order = np.argsort(p, kind="stable")
+    adjusted = np.maximum.accumulate((m - np.arange(m)) * p[order])
+    out = np.empty(m)
+    out[order] = np.minimum(adjusted, 1.0)
+    return out.tolist()
+
+
+HolmTest = TypeVar("HolmTest", TTest, MannWhitney, Wilcoxon)
+
+
+def with_holm(tests: Sequence[HolmTest | NotEnoughData]) -> list[HolmTest | NotEnoughData]:
+    """The family's tests with ``p_holm`` and ``holm_stars`` set; the "not enough data"
+    ones are not part of the family and come back as they are."""
+    done = [i for i, t in enumerate(tests) if not isinstance(t, NotEnoughData)]
+    adjusted = holm([tests[i].p for i in done])
+    out = list(tests)
+    for i, p in zip(done, adjusted, strict=True):
+        out[i] = replace(tests[i], p_holm=p, holm_stars=stars(p))
+    return out
+
+
 def shapiro(values: Any) -> ShapiroWilk | NotEnoughData:
     """Shapiro-Wilk normality test; needs n >= 3 and a non-constant sample."""
     x = _array(values)
@@ -229,12 +331,14 @@ def f_test(a: Any, b: Any) -> FTest | NotEnoughData:
 
 @dataclass(frozen=True)
 class Comparison:
-    """Two independent samples compared as the thesis does within one body."""
+    """Two independent samples compared as the thesis does within one body, with the
+    Mann-Whitney U test beside the t-test for when the assumption checks fail."""
 
     a: Summary
     b: Summary
     t_test: TTest | NotEnoughData
     cohens_d: EffectSize | NotEnoughData
+    mann_whitney: MannWhitney | NotEnoughData
     shapiro_a: ShapiroWilk | NotEnoughData
     shapiro_b: ShapiroWilk | NotEnoughData
     f_test: FTest | NotEnoughData
@@ -244,12 +348,13 @@ class Comparison:
 
 
 def compare_independent(a: Any, b: Any) -> Comparison:
-    """t-test, Cohen's d, Shapiro-Wilk of each sample and the F-test, in one go."""
+    """t-test, Cohen's d, Mann-Whitney U, Shapiro-Wilk of each sample and the F-test."""
     return Comparison(
         a=summary(a),
         b=summary(b),
         t_test=independent_t(a, b),
         cohens_d=cohens_d(a, b),
+        mann_whitney=mann_whitney(a, b),
         shapiro_a=shapiro(a),
         shapiro_b=shapiro(b),
         f_test=f_test(a, b),
@@ -258,19 +363,34 @@ def compare_independent(a: Any, b: Any) -> Comparison:
 
 @dataclass(frozen=True)
 class PairedComparison:
-    """Two paired samples (one value per body) compared with a paired t-test."""
+    """Two paired samples (one value per body) compared with a paired t-test.
+
+    Both Cohen's d forms are kept, named: ``cohens_d_pooled`` (the thesis' grouped d,
+    pooled SD of the two samples) and ``cohens_d_z`` (mean / SD of the differences).
+    """
 
     a: Summary
     b: Summary
     t_test: TTest | NotEnoughData
-    cohens_d: EffectSize | NotEnoughData
+    cohens_d_pooled: EffectSize | NotEnoughData
+    cohens_d_z: EffectSize | NotEnoughData
+    wilcoxon: Wilcoxon | NotEnoughData
+    shapiro_differences: ShapiroWilk | NotEnoughData
 
     def to_dict(self) -> dict[str, Any]:
         return fields_dict(self)
 
 
 def compare_paired(a: Any, b: Any) -> PairedComparison:
-    """Paired t-test and paired Cohen's d, with the summaries of both samples."""
+    """Paired t-test, both Cohen's d forms, Wilcoxon signed-rank and the normality of
+    the differences, with the summaries of both samples."""
+    t_test = paired_t(a, b)  # first: it refuses samples of different lengths
     return PairedComparison(
-        a=summary(a), b=summary(b), t_test=paired_t(a, b), cohens_d=paired_d(a, b)
+        a=summary(a),
+        b=summary(b),
+        t_test=t_test,
+        cohens_d_pooled=cohens_d(a, b),
+        cohens_d_z=paired_d(a, b),
+        wilcoxon=wilcoxon_signed_rank(a, b),
+        shapiro_differences=shapiro(_array(a) - _array(b)),
     )

@@ -92,22 +92,33 @@ def test_small_grid_end_to_end(ray_address, tmp_path):
         assert_equal_to_reference(rows, reference_trials(e))
 
         # the noise retest replays each best trial on the workers
-        r = c.post(f"/api/v1/grids/{gid}/retest", json={"noise_sigma": 0.0})
+        r = c.post(f"/api/v1/grids/{gid}/retest", json={"noise_sigma": 0.0, "repeats": 1})
         assert r.status_code == 200, r.text
         rows = r.json()["data"]
-        assert len(rows) == 4
+        assert len(rows) == 4 and r.json()["sigma"] == 0.0
         for row in rows:  # without noise a replay reproduces the original exactly
             assert row["noisy_fitness"] == row["original_fitness"]
-        r = c.post(f"/api/v1/grids/{gid}/retest", json={"noise_sigma": 0.05, "noise_seed": 1})
-        assert r.status_code == 200 and r.json()["count"] == 4
+        r = c.post(f"/api/v1/grids/{gid}/retest",
+                   json={"noise_sigma": 0.05, "noise_seed": 1, "repeats": 2})
+        assert r.status_code == 200 and r.json()["count"] == 8
         got = c.get(f"/api/v1/grids/{gid}/retest?noise_sigma=0.05").json()
-        assert got["count"] == 4 and "analysis" in got
+        assert (got["sigma"], got["repeats"], got["count"]) == (0.05, 2, 8)
+        assert {e["replays"] for e in got["analysis"]["experiments"]} == {2}
+        # each repeat has its own noise stream: the two replays of an experiment differ
+        noisy: dict[int, set] = {}
+        for row in got["data"]:
+            noisy.setdefault(row["experiment_id"], set()).add(row["noisy_fitness"])
+        assert any(len(v) == 2 for v in noisy.values()), noisy
         # the request shape: sigma and a choice of controllers
         r = c.post(f"/api/v1/grids/{gid}/retest",
-                   json={"sigma": 0.1, "controllers": ["open_loop"]})
+                   json={"sigma": 0.1, "controllers": ["open_loop"], "repeats": 2})
         assert r.status_code == 200, r.text
-        assert r.json()["count"] == 2
+        assert r.json()["count"] == 4
         assert {row["controller"] for row in r.json()["data"]} == {"open_loop"}
+        # shown without a sigma: the newest (0.1, open loop only), never mixed with 0.05
+        got = c.get(f"/api/v1/grids/{gid}/retest").json()
+        assert got["sigma"] == 0.1 and got["sigmas"] == [0.0, 0.05, 0.1]
+        assert {row["controller"] for row in got["data"]} == {"open_loop"}
         r = c.post(f"/api/v1/grids/{gid}/retest", json={"sigma": 0.1, "controllers": ["pid"]})
         assert r.status_code == 422 and "pid" in r.text
         # figures as files and the report that embeds them beside itself

@@ -87,6 +87,24 @@ def test_create_grid_happy(served, grid):
     assert len(grid["experiment_ids"]) == 2 * 2 * 2
 
 
+def test_servo_is_stored_hashed_and_reported(served, grid):
+    n, c = served
+    r = c.post("/api/v1/grids", json={
+        **GRID, "name": "revolve", "bodies": ["spider"], "runs": 1, "servo": "revolve",
+        "servo_options": {"p": 1.5},
+        "controllers": ["open_loop", "p_feedback", "imc_reservoir_residual"],
+        "learners": ["local"]})
+    assert r.status_code == 201, r.text
+    g = c.get(f"/api/v1/grids/{r.json()['id']}").json()
+    assert (g["servo"], g["servo_options"]) == ("revolve", {"p": 1.5})
+    e = c.get(f"/api/v1/experiments/{r.json()['experiment_ids'][0]}").json()
+    assert (e["servo"], e["servo_options"]) == ("revolve", {"p": 1.5})
+    position = c.get(f"/api/v1/experiments/{grid['experiment_ids'][0]}").json()
+    assert position["servo"] == "position"
+    # Same body, other servo: another MJCF, so another hash in the provenance.
+    assert e["provenance"]["mjcf_sha256"] != position["provenance"]["mjcf_sha256"]
+
+
 @pytest.mark.parametrize(
     ("change", "loc"),
     [
@@ -102,6 +120,15 @@ def test_create_grid_happy(served, grid):
         ({"learner_options": {"nope": 1}}, ("body", "learner_options")),
         ({"name": None}, ("body", "name")),
         ({"colour": "red"}, ("body", "colour")),
+        ({"servo": "stepper"}, ("body", "servo")),
+        ({"servo": "revolve", "servo_options": {"p": -1}}, ("body", "servo_options")),
+        ({"servo_options": {"p": 1.0}}, ("body", "servo_options")),  # p is revolve's
+        ({"controllers": ["p_feedback"], "controller_options": {"gain": -0.5}},
+         ("body", "controller_options")),
+        ({"controllers": ["imc_vanilla_residual"], "controller_options": {"residual": False}},
+         ("body", "controller_options")),
+        ({"controller_options": {"residual": "thesis"}}, ("body", "controller_options")),
+        ({"learners": ["local"], "learner_options": {"sigma0": 0}}, ("body", "learner_options")),
     ],
 )
 def test_create_grid_bad_input_names_field_writes_nothing(served, grid, change, loc):
@@ -295,11 +322,176 @@ def test_figures_and_report(served, grid):
 def test_retest_read_and_errors(served, grid):
     _, c = served
     r = c.get(f"/api/v1/grids/{grid['id']}/retest")
-    assert r.status_code == 200 and r.json()["count"] == 0
+    assert r.status_code == 200
+    got = r.json()
+    assert (got["sigma"], got["sigmas"], got["repeats"], got["data"], got["count"]) == (
+        None, [], 0, [], 0)
+    assert got["analysis"]["experiments"] == []
+    r = c.get(f"/api/v1/grids/{grid['id']}/retest?sigma=0.05")  # nothing stored to choose
+    assert r.status_code == 422 and ("query", "sigma") in detail_locs(r)
     assert c.get("/api/v1/grids/999/retest").status_code == 404
     assert c.post("/api/v1/grids/999/retest", json={}).status_code == 404
     r = c.post(f"/api/v1/grids/{grid['id']}/retest", json={"noise_sigma": -1})
     assert r.status_code == 422 and ("body", "noise_sigma") in detail_locs(r)
+
+
+# ------------------------------------------------------------------- retest
+
+
+@pytest.fixture
+def replays(monkeypatch):
+    """The workers' replays, faked: every batch of jobs is recorded, and each replay's
+    fitness is the original's plus noise that is a pure function of its noise seed."""
+    from service import grid_analysis
+
+    batches: list[list] = []
+
+    def fake(_settings, jobs):
+        batches.append(list(jobs))
+        out = []
+        for j in jobs:
+            u = (j.noise_seed % 1000) / 1000 - 0.5
+            out.append({"fitness": sum(j.params) + j.noise_sigma * u,
+                        "d_dir": 0.1 + u, "d_dev": 0.2 - u})
+        return out
+
+    monkeypatch.setattr(grid_analysis, "replay_jobs", fake)
+    return batches
+
+
+@pytest.fixture
+def finished_grid(served):
+    """A fresh grid of 1 body x 2 controllers x 2 runs, every experiment completed."""
+    n, c = served
+    r = c.post("/api/v1/grids", json={**GRID, "name": "retest", "bodies": ["spider"]})
+    assert r.status_code == 201, r.text
+    for eid in r.json()["experiment_ids"]:
+        complete(n, eid)
+    return r.json()
+
+
+def retest_count(n: Nursery, grid_id: int) -> int:
+    with n.db.session(write=False) as s:
+        return len(store.list_retests(s, grid_id=grid_id))
+
+
+def test_retest_shows_one_sigma_newest_by_default(served, finished_grid, replays):
+    n, c = served
+    gid = finished_grid["id"]
+    r = c.post(f"/api/v1/grids/{gid}/retest", json={"sigma": 0.1, "repeats": 2})
+    assert r.status_code == 200, r.text
+    assert (r.json()["sigma"], r.json()["repeats"], r.json()["count"]) == (0.1, 2, 8)
+    r = c.post(f"/api/v1/grids/{gid}/retest",
+               json={"sigma": 0.05, "repeats": 3, "controllers": ["open_loop"]})
+    assert r.status_code == 200, r.text
+
+    got = c.get(f"/api/v1/grids/{gid}/retest").json()  # the newest sigma: 0.05
+    assert got["sigma"] == 0.05 and got["sigmas"] == [0.05, 0.1] and got["repeats"] == 3
+    assert got["count"] == len(got["data"]) == 2 * 3
+    assert {row["noise_sigma"] for row in got["data"]} == {0.05}
+    assert {row["controller"] for row in got["data"]} == {"open_loop"}
+    assert {e["controller"] for e in got["analysis"]["experiments"]} == {"open_loop"}
+    assert len(got["analysis"]["experiments"]) == 2
+
+    for query in ("sigma=0.1", "noise_sigma=0.1", "sigma=0.1000000000000001"):
+        at = c.get(f"/api/v1/grids/{gid}/retest?{query}").json()
+        assert at["sigma"] == 0.1 and at["repeats"] == 2 and at["count"] == 8, query
+        assert {row["noise_sigma"] for row in at["data"]} == {0.1}
+        assert {row["controller"] for row in at["data"]} == {"open_loop", "imc_vanilla"}
+        assert len(at["analysis"]["experiments"]) == 4
+
+    r = c.get(f"/api/v1/grids/{gid}/retest?sigma=0.2")
+    assert r.status_code == 422 and ("query", "sigma") in detail_locs(r)
+    msg = r.json()["detail"][0]["msg"]
+    assert "sigma" in msg and "0.05, 0.1" in msg
+    r = c.get(f"/api/v1/grids/{gid}/retest?noise_sigma=0.2")
+    assert r.status_code == 422 and ("query", "noise_sigma") in detail_locs(r)
+    for bad in ("nan", "inf", "-inf", "-0.1", "1.5", "abc"):
+        r = c.get(f"/api/v1/grids/{gid}/retest?sigma={bad}")
+        assert r.status_code == 422 and ("query", "sigma") in detail_locs(r), bad
+    r = c.get(f"/api/v1/grids/{gid}/retest?sigma=0.1&noise_sigma=0.05")
+    assert r.status_code == 422 and ("query", "sigma") in detail_locs(r)
+    # the figure and the report show the newest sigma too, never a mix
+    assert c.get(f"/api/v1/grids/{gid}/figures/retest.png").status_code == 200
+    assert c.get(f"/api/v1/grids/{gid}/report").status_code == 200
+
+
+def test_retest_repeats_are_rows_with_their_own_noise(served, finished_grid, replays):
+    from service.grid_analysis import retest_noise_seed
+
+    n, c = served
+    gid = finished_grid["id"]
+    r = c.post(f"/api/v1/grids/{gid}/retest", json={"sigma": 0.05, "repeats": 4, "noise_seed": 3})
+    assert r.status_code == 200, r.text
+    assert len(replays) == 1 and len(replays[0]) == 4 * 4  # all submitted at once
+    rows = r.json()["data"]
+    exps = {e["id"]: e for e in c.get(f"/api/v1/experiments?grid_id={gid}").json()["data"]}
+    by_exp: dict[int, list] = {}
+    for row in rows:
+        by_exp.setdefault(row["experiment_id"], []).append(row)
+    assert sorted(by_exp) == sorted(exps)
+    for eid, mine in by_exp.items():
+        assert [row["repeat"] for row in mine] == [0, 1, 2, 3]
+        seeds = [row["noise_seed"] for row in mine]
+        assert len(set(seeds)) == 4
+        assert seeds == [retest_noise_seed(3, exps[eid]["seed"], j) for j in range(4)]
+    # the controllers of one body and run share their noise, repeat by repeat
+    for run in (0, 1):
+        streams = {tuple(row["noise_seed"] for row in by_exp[eid])
+                   for eid, e in exps.items() if e["run"] == run}
+        assert len(streams) == 1
+    assert retest_count(n, gid) == 16
+    analysed = c.get(f"/api/v1/grids/{gid}/retest").json()["analysis"]["experiments"]
+    assert {e["replays"] for e in analysed} == {4}
+
+
+def test_retest_again_at_one_sigma_replaces_every_repeat(served, finished_grid, replays):
+    n, c = served
+    gid = finished_grid["id"]
+    for body in ({"sigma": 0.1, "repeats": 5}, {"sigma": 0.2}):
+        assert c.post(f"/api/v1/grids/{gid}/retest", json=body).status_code == 200
+    assert retest_count(n, gid) == 4 * 5 * 2
+    r = c.post(f"/api/v1/grids/{gid}/retest",
+               json={"sigma": 0.1, "repeats": 2, "controllers": ["imc_vanilla"]})
+    assert r.status_code == 200
+    got = r.json()
+    rows = {(row["controller"], row["repeat"]) for row in got["data"]}
+    assert rows == {(c_, j) for c_ in ("open_loop",) for j in range(5)} | {
+        ("imc_vanilla", j) for j in range(2)}
+    assert got["count"] == 2 * 5 + 2 * 2 and got["repeats"] == 5
+    assert retest_count(n, gid) == 4 * 5 + 2 * 5 + 2 * 2  # sigma 0.2 untouched
+
+
+@pytest.mark.parametrize("repeats", [0, 51, -1, True, 2.5, 3.0, "3", None])
+def test_retest_bad_repeats_422_and_nothing_stored(served, finished_grid, replays, repeats):
+    n, c = served
+    gid = finished_grid["id"]
+    r = c.post(f"/api/v1/grids/{gid}/retest", json={"sigma": 0.05, "repeats": repeats})
+    assert r.status_code == 422 and ("body", "repeats") in detail_locs(r), r.text
+    assert replays == [] and retest_count(n, gid) == 0
+
+
+@pytest.mark.parametrize("raw", [b'{"sigma": NaN}', b'{"sigma": Infinity}', b'{"sigma": true}',
+                                 b'{"sigma": 1.5}', b'{"sigma": "x"}'])
+def test_retest_bad_sigma_422_and_nothing_stored(served, finished_grid, replays, raw):
+    n, c = served
+    gid = finished_grid["id"]
+    r = c.post(f"/api/v1/grids/{gid}/retest", content=raw,
+               headers={"content-type": "application/json"})
+    assert r.status_code == 422 and ("body", "sigma") in detail_locs(r), r.text
+    assert replays == [] and retest_count(n, gid) == 0
+
+
+def test_retest_noise_seed_of_repeat_0_is_the_single_replays():
+    import hashlib
+
+    from service.grid_analysis import retest_noise_seed
+
+    old = hashlib.sha256(b"nursery-retest:7:12345").digest()[:4]
+    assert retest_noise_seed(7, 12345) == int.from_bytes(old, "big") & 0x7FFFFFFF
+    assert retest_noise_seed(7, 12345, 0) == retest_noise_seed(7, 12345)
+    seeds = {retest_noise_seed(7, 12345, j) for j in range(50)}
+    assert len(seeds) == 50 and all(0 <= s < 2**31 for s in seeds)
 
 
 # --------------------------------------------------------------------- auth

@@ -229,6 +229,79 @@ def _openapi_edited(tab, edit) -> None:
     tab.page.route("**/openapi.json", handle)
 
 
+# The noisy fitness of each box point, per metric plot of the retest section.
+RETEST_NOISY = """() => {
+    const el = document.querySelector('#grid-retest .js-plotly-plot[data-plot="retest-fitness"]');
+    const t = el.data.find((d) => d.meta.which === 'noisy');
+    return {title: el.layout.title.text, y: Array.from(t.y)};
+}"""
+
+
+def _caption_is(page, sigma: str) -> None:
+    page.wait_for_function(
+        """(s) => {
+            const c = document.querySelector('#grid-retest .retest-caption');
+            const plots = document.querySelectorAll('#grid-retest .js-plotly-plot');
+            return !!c && c.dataset.sigma === s && plots.length === 3;
+        }""",
+        arg=sigma,
+        timeout=120_000,
+    )
+
+
+def test_grid_page_retest_names_its_sigma_and_switches_between_sigmas(tab, service):
+    """Retests stored at two sigmas: the section shows the newest, says which sigma and
+    how many repeats, and the select shows the other one (a GET with ?sigma=)."""
+    from tests.dashboard.conftest import SCREENSHOTS
+
+    gid = service.grid["id"]
+    r = service.client.post(f"/api/v1/grids/{gid}/retest", json={"sigma": 0.05, "repeats": 2},
+                            timeout=300)
+    assert r.status_code == 200, r.text
+    asked: list[str] = []
+    tab.page.on("request", lambda req: asked.append(req.url))
+    open_page(tab, service, f"#/grids/{gid}")
+    page = tab.page
+    _caption_is(page, "0.05")
+    caption = page.locator("#grid-retest .retest-caption")
+    assert "noise sigma 0.05 · 2 repeats" in caption.inner_text()
+    assert page.locator("#grid-retest select.retest-sigma").count() == 0  # one sigma only
+
+    # a second sigma from the page's own inputs: it becomes the one shown
+    page.fill("#grid-retest input.retest-new-sigma", "0.1")
+    page.fill("#grid-retest input.retest-new-repeats", "1")
+    page.click("#grid-retest button.run-retest")
+    _caption_is(page, "0.1")
+    assert "noise sigma 0.1 · 1 repeat" in caption.inner_text()
+    select = page.locator("#grid-retest select.retest-sigma")
+    assert select.locator("option").all_inner_texts() == ["sigma 0.05", "sigma 0.1"]
+    assert select.input_value() == "0.1"
+    at_01 = page.evaluate(RETEST_NOISY)
+    assert at_01["title"].endswith("noise sigma 0.1")
+
+    page.select_option("#grid-retest select.retest-sigma", "0.05")
+    _caption_is(page, "0.05")
+    assert "noise sigma 0.05 · 2 repeats" in caption.inner_text()
+    assert any(u.endswith(f"/api/v1/grids/{gid}/retest?sigma=0.05") for u in asked)
+    at_005 = page.evaluate(RETEST_NOISY)
+    assert at_005["title"].endswith("noise sigma 0.05")
+    # the plot carries that sigma's data: each experiment's mean over its 2 repeats
+    api = service.client.get(f"/api/v1/grids/{gid}/retest", params={"sigma": 0.05}).json()
+    assert api["sigma"] == 0.05 and api["repeats"] == 2
+    want = sorted(e["noisy"]["fitness"] for e in api["analysis"]["experiments"])
+    assert sorted(at_005["y"]) == pytest.approx(want)
+    assert sorted(at_01["y"]) != pytest.approx(want)
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    page.locator("#grid-retest").screenshot(path=str(SCREENSHOTS / "grid-retest.png"))
+
+    # a fresh page shows the newest sigma again
+    open_page(tab, service, "#/")
+    open_page(tab, service, f"#/grids/{gid}")
+    _caption_is(page, "0.1")
+    assert page.locator("#grid-retest select.retest-sigma").input_value() == "0.1"
+    tab.assert_clean()
+
+
 def test_grid_page_without_analysis_endpoints_says_no_data(tab, service):
     """A server without the analysis endpoints: notes instead of requests."""
     _openapi_edited(

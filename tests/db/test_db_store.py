@@ -9,6 +9,7 @@ import time
 
 import pytest
 from sqlalchemy import inspect, text
+from sqlalchemy.exc import IntegrityError
 
 from db import COMPLETED, QUEUED, RUNNING, Database, pack_params, store, unpack_params
 
@@ -307,3 +308,76 @@ def test_commit_trials_best_first_in_batch_uses_stored_checkpoint(db):
     with db.session(write=False) as s:
         e = store.get_experiment(s, a)
         assert (e.best_trial, e.checkpoint_before_best, e.checkpoint_last) == (2, b"c1", b"c3")
+
+
+def _retest(eid, sigma, repeat, seed=1):
+    return {"experiment_id": eid, "trial_number": 1, "noise_sigma": sigma, "noise_seed": seed,
+            "repeat": repeat, "fitness": 1.0, "original_fitness": 2.0}
+
+
+def test_retest_sigmas_newest_and_tolerance(db):
+    gid, (e0, e1) = _grid(db, n=2)
+    other, (e2,) = _grid(db, n=1)
+    with db.session() as s:
+        store.replace_retests(s, experiment_ids=[e0, e1], sigma=0.1,
+                              rows=[_retest(e, 0.1, j) for e in (e0, e1) for j in range(3)])
+        store.replace_retests(s, experiment_ids=[e2], sigma=0.3, rows=[_retest(e2, 0.3, 0)])
+    with db.session() as s:
+        store.add_retest(s, **_retest(e0, 0.05 + 1e-13, 0))  # one float off: same sigma
+        store.add_retest(s, **_retest(e0, 0.05, 1))
+    with db.session(write=False) as s:
+        assert store.retest_sigmas(s, gid) == [0.05, 0.1]  # the other grid's 0.3 is not here
+        assert store.newest_retest_sigma(s, gid) == 0.05
+        assert store.newest_retest_sigma(s, other) == 0.3
+        assert len(store.list_retests(s, grid_id=gid, sigma=0.05)) == 2
+        assert len(store.list_retests(s, grid_id=gid, sigma=0.05 + 5e-13)) == 2
+        assert store.list_retests(s, grid_id=gid, sigma=0.05 + 1e-9) == []
+        rows = store.list_retests(s, grid_id=gid, sigma=0.1)
+        assert [(r.experiment_id, r.repeat) for r in rows] == [
+            (e, j) for e in (e0, e1) for j in range(3)]
+    gid2, _ = _grid(db, n=1)
+    with db.session(write=False) as s:
+        assert store.retest_sigmas(s, gid2) == [] and store.newest_retest_sigma(s, gid2) is None
+
+
+def test_replace_retests_replaces_every_repeat_of_one_sigma(db):
+    _, (e0, e1) = _grid(db, n=2)
+    with db.session() as s:
+        store.replace_retests(s, experiment_ids=[e0, e1], sigma=0.1,
+                              rows=[_retest(e, 0.1, j) for e in (e0, e1) for j in range(5)])
+        store.replace_retests(s, experiment_ids=[e0], sigma=0.2, rows=[_retest(e0, 0.2, 0)])
+    with db.session() as s:
+        n = store.replace_retests(s, experiment_ids=[e0], sigma=0.1,
+                                  rows=[_retest(e0, 0.1, j, seed=9) for j in range(2)])
+    assert n == 2
+    with db.session(write=False) as s:
+        mine = store.list_retests(s, experiment_ids=[e0], sigma=0.1)
+        assert [(r.repeat, r.noise_seed) for r in mine] == [(0, 9), (1, 9)]
+        assert len(store.list_retests(s, experiment_ids=[e1], sigma=0.1)) == 5
+        assert len(store.list_retests(s, experiment_ids=[e0], sigma=0.2)) == 1
+    # one transaction: a failure while adding keeps the old rows
+    with pytest.raises(IntegrityError), db.session() as s:
+        store.replace_retests(s, experiment_ids=[e1], sigma=0.1,
+                              rows=[{**_retest(e1, 0.1, 0), "fitness": None}])
+    with db.session(write=False) as s:
+        assert len(store.list_retests(s, experiment_ids=[e1], sigma=0.1)) == 5
+
+
+def test_migrate_adds_the_retest_repeat_column(tmp_path):
+    url = f"sqlite:///{tmp_path}/r.db"
+    d = Database(url)
+    d.migrate()
+    _, (eid,) = _grid(d, n=1)
+    with d.engine.begin() as c:
+        c.execute(text("ALTER TABLE retests DROP COLUMN repeat"))
+        c.execute(text(
+            "INSERT INTO retests (experiment_id, trial_number, noise_sigma, noise_seed, fitness,"
+            f" created_at) VALUES ({eid}, 1, 0.05, 7, 1.5, '2024-01-01 00:00:00')"))
+    d.dispose()
+    d2 = Database(url)
+    d2.migrate()
+    assert "repeat" in {c["name"] for c in inspect(d2.engine).get_columns("retests")}
+    with d2.session(write=False) as s:
+        (old,) = store.list_retests(s, experiment_ids=[eid])
+        assert old.repeat is None and old.noise_seed == 7  # a single replay of before
+    d2.dispose()

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from robots.body import builtin_body_names, load_body, parse_body_yaml
-from robots.mjcf import PhysicsParams, build_mjcf, mjcf_hash
+from robots.mjcf import PhysicsParams, ServoParams, build_mjcf, mjcf_hash
 from robots.modules import HINGE_MAX_SPEED, HINGE_RANGE, HINGE_STALL_TORQUE
 from robots.sim import Simulation
 
@@ -155,3 +155,57 @@ def test_outcome_scores_the_core_path() -> None:
     assert (out.end_x, out.end_y) == (end[0], end[1])
     assert out.path_length >= math.hypot(end[0], end[1]) - 1e-3
     assert out.fitness == pytest.approx(abs(out.d_dir) * out.d_dir - out.d_dev**2)
+
+
+def _one_hinge_sim(servo: ServoParams) -> Simulation:
+    # One hinge turned 90 degrees (vertical axis: no gravity load), the core welded down.
+    body = parse_body_yaml("core:\n  front: {type: hinge, rotation: 90, front: {type: brick}}\n")
+    return Simulation(body, physics=PhysicsParams(fixed_base=True, servo=servo))
+
+
+def test_revolve_servo_meets_the_rated_speed_and_torque() -> None:
+    # A gain high enough that the speed clip binds: the set point runs at 5.24 rad/s.
+    sim = _one_hinge_sim(ServoParams.from_options("revolve", {"p": 20.0}))
+    sim.data.ctrl[:] = HINGE_MAX_SPEED
+    sim.data.act[:] = sim.joint_angles()
+    speeds, torques = [], []
+    for _ in range(sim.nstep):
+        mujoco.mj_step(sim.model, sim.data)
+        speeds.append(abs(sim.data.qvel[0]))
+        torques.append(abs(sim.data.actuator_force[0]))
+    assert max(torques) <= HINGE_STALL_TORQUE + 1e-9
+    assert 0.85 * HINGE_MAX_SPEED <= max(speeds) <= 1.01 * HINGE_MAX_SPEED
+    # Stalled: a load stronger than the servo holds the arm; the torque tops out at 0.92.
+    sim.reset()
+    sim.data.qfrc_applied[sim._qvel_idx] = -2.0
+    sim.step(np.array([0.9]))
+    assert abs(sim.data.actuator_force[0]) == pytest.approx(HINGE_STALL_TORQUE)
+
+
+def test_revolve_servo_speed_is_p_times_the_error_held_for_a_period() -> None:
+    sim = _one_hinge_sim(ServoParams.from_options("revolve", {"p": 1.0}))
+    sim.step(np.array([0.8]))
+    # Commanded speed P * (0.8 * range - 0) for 0.125 s; the joint lags the set point
+    # only by the small servo lag.
+    expected = 1.0 * 0.8 * HINGE_RANGE * sim.control_period
+    assert sim.joint_angles()[0] == pytest.approx(expected, rel=0.1)
+    assert sim.data.ctrl[0] == pytest.approx(0.8 * HINGE_RANGE)
+    # Position servo: most of the way in one period.
+    pos = _one_hinge_sim(ServoParams())
+    pos.step(np.array([0.8]))
+    assert pos.joint_angles()[0] > 0.8 * 0.8 * HINGE_RANGE
+
+
+def test_servo_model_is_part_of_the_mjcf_hash_and_checked() -> None:
+    spider = load_body("spider")
+    position = mjcf_hash(spider)
+    assert mjcf_hash(spider, PhysicsParams(servo=ServoParams.from_options("position"))) == position
+    revolve = mjcf_hash(spider, PhysicsParams(servo=ServoParams.from_options("revolve")))
+    faster = mjcf_hash(spider, PhysicsParams(servo=ServoParams.from_options("revolve", {"p": 2})))
+    assert len({position, revolve, faster}) == 3
+    with pytest.raises(ValueError, match="servo must be one of"):
+        ServoParams.from_options("stepper")
+    with pytest.raises(ValueError, match="servo_options.p must be a positive number"):
+        ServoParams.from_options("revolve", {"p": -1.0})
+    with pytest.raises(ValueError, match="unknown servo_options"):
+        ServoParams.from_options("position", {"p": 1.0})

@@ -21,13 +21,11 @@ _ray_lock = threading.Lock()
 def ensure_ray() -> str:
     """Starts the session's local Ray once (loopback, no dashboard, usage stats off);
     returns its GCS address for other drivers to join."""
-    import ray
+    from service.runtime import init_ray, ray  # Ray imported after its environment is set
+    from service.settings import Settings
 
     with _ray_lock:
         if not ray.is_initialized():
-            from service.runtime import init_ray
-            from service.settings import Settings
-
             os.chdir(REPO)  # workers import the project from the driver's folder
             init_ray(Settings(ray_num_cpus=TEST_RAY_CPUS, ray_address=None))
         return ray.get_runtime_context().gcs_address

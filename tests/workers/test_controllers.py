@@ -61,6 +61,8 @@ def test_open_loop_commands_next_reference():
     # N(0, 1) init saturates tanh; Adam then turns rounding-level gradients into full
     # steps, so the two paths part after ~90-190 steps (see docs/imc.md): a short horizon.
     ("reservoir", {"init": "thesis"}, 1, 60), ("vanilla", {"init": "thesis"}, 1, 60),
+    ("vanilla", {"residual": True, "lr": 0.001}, 2, 240),
+    ("reservoir", {"residual": True, "lr": 0.001}, 2, 240),
 ])
 def test_fast_path_agrees_with_nn_module(variant, extra, trials, steps, fake_plant):
     body = load_body("spider")

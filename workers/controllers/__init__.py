@@ -1,16 +1,74 @@
-"""Controllers: open loop and adaptive IMC (vanilla and reservoir)."""
+"""Controllers: open loop, a fixed feedback law and adaptive IMC (vanilla and reservoir,
+as the thesis built them or residual).
+
+Two IMC controllers are presets: ``imc_vanilla_residual`` and ``imc_reservoir_residual``
+are ``imc_vanilla`` / ``imc_reservoir`` with :data:`RESIDUAL_PRESET` (``residual: true,
+lr: 0.001``) under the grid's own ``controller_options``, so one grid can hold the
+thesis' IMC, the residual IMC and the baselines side by side.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from workers.controllers.base import Controller, OpenLoop
+from workers.controllers.feedback import DEFAULT_GAIN, ProportionalFeedback, check_gain
 from workers.controllers.imc import IMCConfig, IMCController
 
-CONTROLLERS = ("open_loop", "imc_vanilla", "imc_reservoir")
-IMC_OPTION_KEYS = ("init", "lr", "beta1", "beta2", "eps", "weight_decay", "feedback", "impl")
+CONTROLLERS = (
+    "open_loop",
+    "p_feedback",
+    "imc_vanilla",
+    "imc_reservoir",
+    "imc_vanilla_residual",
+    "imc_reservoir_residual",
+)
+IMC_OPTION_KEYS = ("init", "lr", "beta1", "beta2", "eps", "weight_decay", "feedback",
+                   "residual", "impl")
+FEEDBACK_OPTION_KEYS = ("gain",)
+CONTROLLER_OPTION_KEYS = IMC_OPTION_KEYS + FEEDBACK_OPTION_KEYS
+RESIDUAL_PRESET: dict[str, Any] = {"residual": True, "lr": 0.001}
+"""What the ``*_residual`` controllers add: a correction on top of the reference,
+learned at a rate below the one-sample gradient-noise floor of the thesis' 0.005."""
+
+
+def is_imc(name: str) -> bool:
+    """Whether the controller is an IMC (learns, needs a checkpoint to resume)."""
+    return name.startswith("imc_")
+
+
+def controller_config(name: str, options: Mapping[str, object]) -> IMCConfig | float | None:
+    """What a controller name and the grid's options make, validated.
+
+    Returns:
+        The :class:`IMCConfig` of an IMC, the gain of ``p_feedback``, None for open loop.
+
+    Raises:
+        ValueError: an unknown controller, a bad option, or a residual preset whose
+            ``residual`` option is switched off.
+    """
+    if name not in CONTROLLERS:
+        raise ValueError(f"controller must be one of {CONTROLLERS}, got {name!r}")
+    # Options belong to a whole grid: every value is checked, whichever controller runs.
+    gain = check_gain(options.get("gain", DEFAULT_GAIN))
+    kw: dict[str, Any] = {}
+    if name.endswith("_residual"):
+        if options.get("residual", True) is not True:
+            raise ValueError(f"residual: {name} is the residual preset; it cannot be "
+                             "residual: false (use the controller without _residual)")
+        kw.update(RESIDUAL_PRESET)
+    kw.update({key: options[key] for key in IMC_OPTION_KEYS if key in options and key != "impl"})
+    variant = name.removeprefix("imc_").removesuffix("_residual") if is_imc(name) else "reservoir"
+    config = IMCConfig(variant=variant, **kw)
+    config.validate()
+    if name == "open_loop":
+        return None
+    if name == "p_feedback":
+        return gain
+    return config
 
 
 def make_controller(
@@ -19,31 +77,31 @@ def make_controller(
     """Build a controller by name.
 
     Args:
-        name: ``"open_loop"``, ``"imc_vanilla"`` or ``"imc_reservoir"``.
+        name: one of :data:`CONTROLLERS`.
         k: number of hinges.
-        options: IMC options (``init``, ``lr``, ``beta1``, ``beta2``, ``eps``,
-            ``weight_decay``, ``feedback``, ``impl`` = ``"fast"`` | ``"torch"``); CPG options are
-            ignored here.
+        options: the controller options (IMC: ``init``, ``lr``, ``beta1``, ``beta2``,
+            ``eps``, ``weight_decay``, ``feedback``, ``residual``, ``impl`` = ``"fast"`` |
+            ``"torch"``; p_feedback: ``gain``); CPG options are ignored here.
         rng: generator for the IMC initialisation.
 
     Returns:
         A fresh controller.
     """
-    if name == "open_loop":
+    config = controller_config(name, options)
+    if config is None:
         return OpenLoop(k)
-    if name not in CONTROLLERS:
-        raise ValueError(f"controller must be one of {CONTROLLERS}, got {name!r}")
-    kw = {key: options[key] for key in IMC_OPTION_KEYS if key in options and key != "impl"}
-    config = IMCConfig(variant=name.removeprefix("imc_"), **kw)  # type: ignore[arg-type]
+    if isinstance(config, float):
+        return ProportionalFeedback(k, config)
     impl = options.get("impl", "fast")
     if impl == "torch":
         from workers.controllers.imc_torch import TorchIMCController
 
-        return TorchIMCController(k, config, rng)
+        return TorchIMCController(k, config, rng, name=name)
     if impl != "fast":
         raise ValueError(f"controller_options.impl must be 'fast' or 'torch', got {impl!r}")
-    return IMCController(k, config, rng)
+    return IMCController(k, config, rng, name=name)
 
 
-__all__ = ["CONTROLLERS", "Controller", "IMCConfig", "IMCController", "OpenLoop",
-           "make_controller"]
+__all__ = ["CONTROLLERS", "CONTROLLER_OPTION_KEYS", "RESIDUAL_PRESET", "Controller",
+           "IMCConfig", "IMCController", "OpenLoop", "ProportionalFeedback",
+           "controller_config", "is_imc", "make_controller"]

@@ -5,6 +5,9 @@ Per control step ``t`` (DESIGN.md, "Adaptive internal model control"):
 1. ``e_fb = y_pred(t) - y(t)`` (zero at the first step of a trial), where ``y_pred(t)``
    is the forward model's prediction made at ``t - 1``.
 2. ``u(t) = inv([y(t), r(t+1) + e_fb])``, then ``y_pred(t+1) = fwd([y(t), u(t)])``.
+   With ``residual`` the command is ``clip(r(t+1)[:k] + u(t), -1, 1)`` instead: the
+   inverse model learns a correction to the open-loop command, starting from zero
+   (its output layer starts at zero), rather than the identity map from scratch.
 3. After the plant moved, the forward model learns from its prediction error
    (``L = 1/2 |y_pred(t+1) - y(t+1)|^2``) and the inverse model by feedback-error
    learning: the error at its output is ``dL/du = phi(t+1) - phi_ref(t+1)``
@@ -38,6 +41,8 @@ class IMCConfig:
         weight_decay: L2 weight decay added to the gradient.
         feedback: feed ``e_fb = y_pred - y`` into the inverse model (the IMC loop, on by
             default); off is an ablation (the inverse model then sees ``r(t+1)`` only).
+        residual: command ``r(t+1)`` plus the inverse model's output (a learned
+            correction that starts at zero) instead of the output alone.
     """
 
     variant: str = "reservoir"
@@ -48,6 +53,7 @@ class IMCConfig:
     eps: float = 1e-6
     weight_decay: float = 1e-3
     feedback: bool = True
+    residual: bool = False
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
@@ -55,6 +61,10 @@ class IMCConfig:
             raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
         if self.init not in INITS:
             raise ValueError(f"init must be one of {INITS}, got {self.init!r}")
+        for name in ("lr", "eps", "weight_decay", "beta1", "beta2"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or isinstance(v, bool) or not np.isfinite(v):
+                raise ValueError(f"{name} must be a finite number, got {v!r}")
         if not self.lr > 0:
             raise ValueError(f"lr must be positive, got {self.lr}")
         for name in ("beta1", "beta2"):
@@ -67,6 +77,8 @@ class IMCConfig:
             raise ValueError(f"weight_decay must be >= 0, got {self.weight_decay}")
         if not isinstance(self.feedback, bool):
             raise ValueError(f"feedback must be a bool, got {self.feedback!r}")
+        if not isinstance(self.residual, bool):
+            raise ValueError(f"residual must be a bool, got {self.residual!r}")
 
 
 class _Net:
@@ -128,16 +140,19 @@ class IMCController:
         k: number of hinges.
         config: hyperparameters.
         rng: generator for the initial parameters (used once, here).
+        name: the controller's name (``imc_<variant>`` unless a preset names it).
     """
 
-    def __init__(self, k: int, config: IMCConfig, rng: np.random.Generator) -> None:
+    def __init__(self, k: int, config: IMCConfig, rng: np.random.Generator,
+                 name: str | None = None) -> None:
         config.validate()
         self.k = int(k)
         self.config = config
-        self.name = f"imc_{config.variant}"
+        self.name = name or f"imc_{config.variant}"
         self.slots, self.n_total, self.n_output = make_layout(self.k)
         self.n_learned = learned_count(self.k, config.variant)
-        self.params = init_params(self.k, rng, config.init)
+        self.params = init_params(self.k, rng, config.init, residual=config.residual)
+        self._unclipped = np.ones(self.k, dtype=bool)
         self.grads = np.zeros(self.n_total)
         self.m = np.zeros(self.n_learned)
         self.v = np.zeros(self.n_learned)
@@ -176,6 +191,10 @@ class IMCController:
             np.add(r_next, self._y_pred, out=xi[k2:])
             xi[k2:] -= y
         u = self.inv.forward()
+        if self.config.residual:
+            u = r_next[: self.k] + u
+            np.less(np.abs(u), 1.0, out=self._unclipped)
+            u = np.clip(u, -1.0, 1.0)
         xf = self.fwd.x
         xf[:k2] = y
         xf[k2:] = u
@@ -196,6 +215,8 @@ class IMCController:
         self._base_err_sum += float(np.abs(y_next - self.fwd.x[: 2 * k]).mean())
         self._pred_err_n += 1
         g_u = y_next[:k] - r_next[:k]
+        if self.config.residual:
+            g_u = g_u * self._unclipped  # a clipped command cannot be corrected further
         self.fwd.backward(g_f, self._output_only)
         self.inv.backward(g_u, self._output_only)
         self._adam()

@@ -34,19 +34,21 @@ class TorchIMCController:
         k: number of hinges.
         config: hyperparameters.
         rng: generator for the initial parameters (same draws as the fast path).
+        name: the controller's name (``imc_<variant>`` unless a preset names it).
     """
 
-    def __init__(self, k: int, config: IMCConfig, rng: np.random.Generator) -> None:
+    def __init__(self, k: int, config: IMCConfig, rng: np.random.Generator,
+                 name: str | None = None) -> None:
         config.validate()
         self.k = int(k)
         self.config = config
-        self.name = f"imc_{config.variant}"
+        self.name = name or f"imc_{config.variant}"
         sizes = layer_sizes(self.k)
         self.inverse = _mlp(sizes["inv"])
         self.forward_model = _mlp(sizes["fwd"])
         self.slots, self.n_total, self.n_output = make_layout(self.k)
         self.n_learned = learned_count(self.k, config.variant)
-        self._load_flat(init_params(self.k, rng, config.init))
+        self._load_flat(init_params(self.k, rng, config.init, residual=config.residual))
         for model in (self.inverse, self.forward_model):
             for i, layer in enumerate(m for m in model if isinstance(m, nn.Linear)):
                 learn = config.variant == "vanilla" or i == 2
@@ -105,8 +107,14 @@ class TorchIMCController:
         else:
             e_fb = self._y_pred - yt
         self._u = self.inverse(torch.cat([yt, rt + e_fb]))
-        self._y_pred_next = self.forward_model(torch.cat([yt, self._u.detach()]))
-        return self._u.detach().numpy().copy()
+        cmd = self._u.detach()
+        self._grad_mask = torch.ones(self.k, dtype=torch.float64)
+        if self.config.residual:
+            cmd = rt[: self.k] + cmd
+            self._grad_mask = (cmd.abs() < 1.0).to(torch.float64)
+            cmd = cmd.clamp(-1.0, 1.0)
+        self._y_pred_next = self.forward_model(torch.cat([yt, cmd]))
+        return cmd.numpy().copy()
 
     def observe(self, y_next: np.ndarray, r_next: np.ndarray) -> None:
         """One Adam step on ``1/2 |y_pred - y|^2`` plus the feedback-error term ``<u, g_u>``."""
@@ -118,7 +126,7 @@ class TorchIMCController:
         self._base_err_sum += float(np.abs(np.asarray(y_next) - self._y_now).mean())
         self._pred_err_n += 1
         loss_f = 0.5 * (err_f * err_f).sum()
-        g_u = (yn[:k] - rn[:k]).detach()
+        g_u = (yn[:k] - rn[:k]).detach() * self._grad_mask
         loss_i = (self._u * g_u).sum()
         self.optimizer.zero_grad(set_to_none=False)
         (loss_f + loss_i).backward()

@@ -82,7 +82,8 @@ def learned_count(k: int, variant: str) -> int:
     return n_total if variant == "vanilla" else n_output
 
 
-def init_params(k: int, rng: np.random.Generator, init: str = "default") -> np.ndarray:
+def init_params(k: int, rng: np.random.Generator, init: str = "default",
+                residual: bool = False) -> np.ndarray:
     """Draw the initial flat parameter vector.
 
     ``default`` is PyTorch's ``nn.Linear`` default, drawn here from ``rng``: weights and
@@ -94,6 +95,8 @@ def init_params(k: int, rng: np.random.Generator, init: str = "default") -> np.n
         k: number of hinges.
         rng: the experiment's generator for the IMC initialisation.
         init: ``"default"`` or ``"thesis"``.
+        residual: zero the inverse model's output layer afterwards (the same draws are
+            made), so a residual IMC's correction starts at exactly zero.
 
     Returns:
         ``(n_total,)`` float64.
@@ -114,4 +117,8 @@ def init_params(k: int, rng: np.random.Generator, init: str = "default") -> np.n
                     bound = 1.0 / np.sqrt(fan_in)
                     vals = rng.uniform(-bound, bound, s.size)
                 flat[s.offset : s.offset + s.size] = vals
+    if residual:
+        for kind in ("W", "b"):
+            s = by_key[("inv", 2, kind)]
+            flat[s.offset : s.offset + s.size] = 0.0
     return flat

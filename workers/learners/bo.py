@@ -9,9 +9,12 @@ thesis' ``mu + 3 sigma``), i.e. BoTorch's ``UpperConfidenceBound(model, beta=9)`
 Searching the acquisition: BoTorch's ``optimize_acqf`` costs 0.3-1 s a step, so the UCB
 is evaluated here from the same model's kernel and mean modules by one Cholesky
 factorisation of the training covariance and triangular solves (the exact GP
-posterior, tested equal to BoTorch's UCB), over a few thousand scrambled-Sobol
-candidates plus the best observed points, followed by a short projected-Adam ascent
-from the best few. The point returned is the best UCB among everything evaluated.
+posterior, tested equal to BoTorch's UCB). With a short lengthscale in 18-22
+dimensions the UCB's maximum sits on a thin shell around the best observed points,
+where uniform candidates almost never land; so the candidates are a scrambled-Sobol
+sweep plus points on shells of several radii around the best observed points, and the
+best few are then refined by L-BFGS-B inside [0, 1]^d. The point returned is the best
+UCB among everything evaluated.
 """
 
 from __future__ import annotations
@@ -24,10 +27,12 @@ import torch
 from botorch.models import SingleTaskGP
 from gpytorch.kernels import MaternKernel, ScaleKernel
 from gpytorch.means import ConstantMean
+from scipy.optimize import minimize
 
 from workers import seeding
 from workers.learners.base import clean_fitness
 from workers.learners.lhs import latin_hypercube
+from workers.learners.local_search import reflect_unit
 
 
 @dataclass(frozen=True)
@@ -42,9 +47,11 @@ class BOOptions:
         beta: UCB ``beta`` (``mu + sqrt(beta) sigma``; 9 = the thesis' alpha 3).
         standardize: fit the GP to ``(y - mean) / std`` instead of raw fitness.
         n_candidates: scrambled-Sobol candidates per step.
-        n_starts: candidates refined by gradient ascent.
-        refine_steps: Adam steps of the refinement.
-        refine_lr: Adam step size of the refinement (in units of [0, 1]).
+        n_local: observed points (the best ones) with shells of candidates around them.
+        shell_radii: the shells' radii (Euclidean, in units of [0, 1]^d).
+        shell_points: candidates per shell.
+        n_starts: candidates refined by L-BFGS-B.
+        refine_steps: L-BFGS-B iterations per start.
     """
 
     n_init: int = 50
@@ -53,10 +60,12 @@ class BOOptions:
     noise: float = 1e-3
     beta: float = 9.0
     standardize: bool = False
-    n_candidates: int = 4096
+    n_candidates: int = 2048
+    n_local: int = 8
+    shell_radii: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.35)
+    shell_points: int = 64
     n_starts: int = 4
-    refine_steps: int = 20
-    refine_lr: float = 0.01
+    refine_steps: int = 50
 
     @classmethod
     def from_dict(cls, options: dict) -> BOOptions:
@@ -65,6 +74,8 @@ class BOOptions:
         bad = sorted(set(options) - known)
         if bad:
             raise ValueError(f"unknown learner_options {bad}; known: {sorted(known)}")
+        if "shell_radii" in options and isinstance(options["shell_radii"], list):
+            options = {**options, "shell_radii": tuple(options["shell_radii"])}
         opts = cls(**options)
         opts.validate()
         return opts
@@ -75,11 +86,17 @@ class BOOptions:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"learner_options.{name} must be an integer >= 1, got {v!r}")
-        for name in ("n_starts", "refine_steps"):
+        for name in ("n_starts", "refine_steps", "n_local", "shell_points"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:
                 raise ValueError(f"learner_options.{name} must be an integer >= 0, got {v!r}")
-        for name in ("lengthscale", "variance", "noise", "refine_lr"):
+        radii = self.shell_radii
+        if (not isinstance(radii, tuple) or len(radii) > 32
+                or not all(isinstance(r, int | float) and not isinstance(r, bool)
+                           and np.isfinite(r) and 0 < r <= 2 for r in radii)):
+            raise ValueError("learner_options.shell_radii must be a list of at most 32 "
+                             f"numbers in (0, 2], got {radii!r}")
+        for name in ("lengthscale", "variance", "noise"):
             v = getattr(self, name)
             if not isinstance(v, int | float) or not np.isfinite(v) or v <= 0:
                 raise ValueError(f"learner_options.{name} must be a positive number, got {v!r}")
@@ -152,8 +169,16 @@ class CholeskyUCB:
             self._ls = ls
 
     def __call__(self, c: torch.Tensor) -> torch.Tensor:
-        """UCB at ``(m, d)`` points, shape ``(m,)`` (differentiable in ``c``)."""
-        k_cx = self.model.covar_module(c, self.x).to_dense()
+        """UCB at ``(m, d)`` points, shape ``(m,)`` (differentiable in ``c``).
+
+        For Matern 5/2 the cross-covariance is written out (differentiable at zero
+        distance, where a refinement that starts on an observed point begins).
+        """
+        if not self._matern52:
+            return self._ucb_from_cross(self.model.covar_module(c, self.x).to_dense())
+        diff = (c / self._ls).unsqueeze(-2) - self._x_scaled
+        r = (diff * diff).sum(-1).clamp_min(1e-36).sqrt() * math.sqrt(5.0)
+        k_cx = self.prior_var * (1.0 + r + r * r / 3.0) * torch.exp(-r)
         return self._ucb_from_cross(k_cx)
 
     def batch(self, c: torch.Tensor, chunk: int = 1024) -> torch.Tensor:
@@ -235,40 +260,70 @@ class BOLearner:
         x = np.asarray(x, dtype=np.float64).reshape(len(y), self.d)
         return self._search(number, x, self.targets(y))
 
-    def _search(self, number: int, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def candidates(self, number: int, x: np.ndarray, y: np.ndarray) -> torch.Tensor:
+        """``(m, d)`` points where the UCB is evaluated: Sobol, the best observed points
+        and shells around them (every draw from the trial's own stream)."""
         opts = self.options
-        xt = torch.from_numpy(x)
-        model = build_gp(xt, torch.from_numpy(y), opts)
-        ucb = CholeskyUCB(model, opts.beta)
         sobol = torch.quasirandom.SobolEngine(
             self.d, scramble=True, seed=seeding.int_seed(self.seed, "learner", number)
         )
-        cand = sobol.draw(opts.n_candidates, dtype=torch.float64)
-        top_obs = xt[torch.argsort(torch.from_numpy(y), descending=True)[: opts.n_starts]]
-        cand = torch.cat([cand, top_obs], dim=0)
+        parts = [sobol.draw(opts.n_candidates, dtype=torch.float64)]
+        order = np.argsort(-y, kind="stable")[: max(opts.n_local, opts.n_starts)]
+        parts.append(torch.from_numpy(x[order]))
+        local = x[order[: opts.n_local]]
+        if len(local) and opts.shell_points and opts.shell_radii:
+            rng = seeding.generator(self.seed, "learner", number, 1)
+            radii = np.repeat(np.asarray(opts.shell_radii, dtype=np.float64), opts.shell_points)
+            dirs = rng.standard_normal((len(local), radii.size, self.d))
+            dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
+            shells = local[:, None, :] + radii[None, :, None] * dirs
+            parts.append(torch.from_numpy(reflect_unit(shells.reshape(-1, self.d))))
+        return torch.cat(parts, dim=0)
+
+    def _search(self, number: int, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        opts = self.options
+        model = build_gp(torch.from_numpy(x), torch.from_numpy(y), opts)
+        ucb = CholeskyUCB(model, opts.beta)
+        cand = self.candidates(number, x, y)
         values = ucb.batch(cand)
         best_i = int(torch.argmax(values))
-        best_x, best_v = cand[best_i].clone(), float(values[best_i])
+        best_x, best_v = cand[best_i].numpy().copy(), float(values[best_i])
         if opts.n_starts and opts.refine_steps:
-            order = torch.argsort(values, descending=True)[: opts.n_starts]
-            z = cand[order].clone().requires_grad_(True)
-            adam = torch.optim.Adam([z], lr=opts.refine_lr)
-            for _ in range(opts.refine_steps):
-                adam.zero_grad()
-                v = ucb(z)
-                vd = v.detach()
-                i = int(torch.argmax(vd))
-                if float(vd[i]) > best_v:
-                    best_v, best_x = float(vd[i]), z[i].detach().clone()
-                (-v.sum()).backward()
-                adam.step()
-                with torch.no_grad():
-                    z.clamp_(0.0, 1.0)
-            with torch.no_grad():
-                v = ucb(z)
-                i = int(torch.argmax(v))
-                if float(v[i]) > best_v:
-                    best_v, best_x = float(v[i]), z[i].detach().clone()
+            top = torch.argsort(values, descending=True)[: opts.n_starts]
+            z, v = refine(ucb, cand[top].numpy(), opts.refine_steps)
+            i = int(np.argmax(v))
+            if v[i] > best_v:
+                best_x, best_v = z[i], float(v[i])
         self.last_search = {"model": model, "candidates": cand, "values": values,
                             "best_value": best_v}
-        return best_x.numpy().astype(np.float64).clip(0.0, 1.0)
+        return best_x.astype(np.float64).clip(0.0, 1.0)
+
+
+def refine(ucb: CholeskyUCB, starts: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    """Local maxima of the UCB from ``(m, d)`` starts by L-BFGS-B in [0, 1]^d.
+
+    The starts are refined together, as one problem in ``m * d`` variables whose
+    objective is the sum of their UCBs (the terms are independent, so its maximum is
+    every start's local maximum) at one batched, autograd evaluation per step.
+
+    Returns:
+        ``(points (m, d), UCB at each (m,))``; no point is worse than its start.
+    """
+    starts = np.atleast_2d(np.asarray(starts, dtype=np.float64))
+    m, d = starts.shape
+
+    def negative(z: np.ndarray) -> tuple[float, np.ndarray]:
+        zt = torch.from_numpy(z).reshape(m, d).requires_grad_(True)
+        v = ucb(zt).sum()
+        (g,) = torch.autograd.grad(v, zt)
+        return -float(v.detach()), -g.numpy().reshape(-1).astype(np.float64)
+
+    res = minimize(negative, starts.reshape(-1), jac=True, method="L-BFGS-B",
+                   bounds=[(0.0, 1.0)] * (m * d), options={"maxiter": int(iterations)})
+    with torch.no_grad():
+        z = np.clip(res.x.reshape(m, d), 0.0, 1.0)
+        v = ucb(torch.from_numpy(z)).numpy()
+        v0 = ucb(torch.from_numpy(starts)).numpy()
+    worse = v < v0
+    z[worse], v[worse] = starts[worse], v0[worse]
+    return z, v

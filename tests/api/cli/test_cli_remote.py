@@ -157,3 +157,44 @@ def test_a_snapshot_estimates_time_left_from_the_rate_since_creation() -> None:
     assert rate == pytest.approx(1.0)
     assert "left 5:00" in _grid_line(grid, rate)  # 300 trials to go
     assert rate_since_created({**grid, "trials_done": 0}, now) is None
+
+
+def test_retest_starts_and_shows_one_sigma_with_its_repeats(service, finished_grid,
+                                                            capsys) -> None:
+    g, url = str(finished_grid), service.url
+    code, out, _ = run_cli(capsys, "retest", g, "--url", url)
+    assert code == 0 and "no noise retest stored yet" in out
+    code, out, _ = run_cli(capsys, "retest", g, "--sigma", "0.05", "--repeats", "2",
+                           "--url", url)
+    assert code == 0, out
+    lines = out.splitlines()
+    assert "sigma 0.05, 2 repeats, 2 experiments" in lines[0]
+    assert len(lines) == 2 + 2 and all(line.split()[5] == "2" for line in lines[2:])
+    code, out, _ = run_cli(capsys, "retest", g, "--sigma", "0.1", "--repeats", "1",
+                           "--url", url)
+    assert code == 0 and "sigma 0.1, 1 repeat," in out
+    # shown without a sigma: the newest; --at picks another stored one
+    code, out, _ = run_cli(capsys, "retest", g, "--url", url)
+    assert code == 0 and "sigma 0.1, 1 repeat," in out and "stored sigmas: 0.05, 0.1" in out
+    code, out, _ = run_cli(capsys, "retest", g, "--at", "0.05", "-f", "json", "--url", url)
+    got = json.loads(out)
+    assert (got["sigma"], got["repeats"], got["count"]) == (0.05, 2, 4)
+    assert {row["noise_sigma"] for row in got["data"]} == {0.05}
+    code, _, err = run_cli(capsys, "retest", g, "--at", "0.2", "--url", url)
+    assert code == 1 and err.count("\n") == 1 and "HTTP 422" in err
+    assert "sigma" in err and "0.05, 0.1" in err
+
+
+@pytest.mark.parametrize("argv, problem", [
+    (["--sigma", "0.05", "--repeats", "0"], "--repeats must be 1..50"),
+    (["--sigma", "0.05", "--repeats", "51"], "--repeats must be 1..50"),
+    (["--sigma", "0.05", "--repeats", "2.5"], "invalid int value"),
+    (["--sigma", "nan"], "--sigma must be a number 0..1"),
+    (["--sigma", "1.5"], "--sigma must be a number 0..1"),
+    (["--at", "inf"], "--at must be a number 0..1"),
+    (["--repeats", "3"], "give --sigma too"),
+    (["--sigma", "0.1", "--at", "0.1"], "use one of them"),
+])
+def test_retest_bad_input_exits_2_with_one_line(argv, problem, capsys) -> None:
+    code, _, err = run_cli(capsys, "retest", "1", *argv, "--url", "http://127.0.0.1:9")
+    assert code == 2 and problem in err and err.count("\n") == 1

@@ -12,6 +12,7 @@ from service.analysis.figures import (
     render_figure,
     retest_figure,
 )
+from service.analysis.labels import condition_colour
 from service.analysis.retest import retest_analysis
 from service.analysis.rows import RetestRow, TrialRow
 
@@ -86,3 +87,55 @@ def test_bad_format_or_name():
         render_figure("histogram", res)
     with pytest.raises(TypeError):
         render_figure("retest", res)
+
+
+def test_retest_figure_names_sigma_and_repeats():
+    rows = [
+        RetestRow(
+            f"x{i}{c}",
+            "gecko",
+            c,
+            "bo",
+            1.0,
+            1.0,
+            0.1,
+            0.5 + 0.1 * i,
+            0.8,
+            0.3,
+            noise_sigma=0.05,
+            repeat=j,
+        )
+        for i in range(3)
+        for c in ("open_loop", "imc_reservoir")
+        for j in range(5)
+    ]
+    svg = retest_figure(retest_analysis(rows), "svg").decode()
+    assert "(noise sigma 0.05, 5 repeats) -->" in svg
+
+
+def test_bo_and_random_bars_have_their_own_colours(grid):
+    import pandas as pd
+
+    frame = grid(bodies=("spider",), controllers=("open_loop",), runs=3, trials=3)
+    other = frame.assign(learner="random", experiment_id="r" + frame["experiment_id"])
+    svg = end_values_figure(end_value_stats(pd.concat([frame, other])), "svg").decode()
+    assert "fill: #1f77b4" in svg
+    # the hatched bar's colour is the background of its hatch pattern
+    assert f'fill="{condition_colour(("open_loop", "random"))}"' in svg
+    assert condition_colour(("open_loop", "random")) != "#1f77b4"
+
+
+def test_figures_with_all_new_conditions(grid):
+    controllers = (
+        "open_loop",
+        "p_feedback",
+        "imc_vanilla",
+        "imc_reservoir",
+        "imc_vanilla_residual",
+        "imc_reservoir_residual",
+    )
+    frame = grid(bodies=("spider", "gecko"), controllers=controllers, runs=2, trials=3)
+    assert_png(curves_figure(learning_curves(frame)))
+    svg = end_values_figure(end_value_stats(frame), "svg").decode()
+    for label in ("P feedback", "IMC vanilla residual", "IMC reservoir residual"):
+        assert f"<!-- {label} -->" in svg

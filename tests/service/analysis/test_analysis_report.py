@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy import stats as sps
 
 from service.analysis.curves import learning_curves
@@ -40,15 +41,22 @@ def test_table4_rows(grid):
     ol = np.array([body_means[("open_loop", b)] for b in bodies])
     van = np.array([body_means[("imc_vanilla", b)] for b in bodies])
     res = sps.ttest_rel(ol, van)
-    d = (ol - van).mean() / (ol - van).std(ddof=1)
+    d_z = (ol - van).mean() / (ol - van).std(ddof=1)
+    d_pooled = (ol.mean() - van.mean()) / np.sqrt((ol.var(ddof=1) + van.var(ddof=1)) / 2)
     assert "### Grouped comparison over bodies (thesis Table 4)" in md
     assert "|  | OL vs IMC vanilla | OL vs IMC reservoir | IMC vanilla vs IMC reservoir |" in md
     ol_cell = f"OL {fmt_num(ol.mean())} ± {fmt_num(ol.std(ddof=1))}"
     assert f"| Mean ± SD (a) | {ol_cell} | {ol_cell} |" in md
     p_row = next(line for line in md.splitlines() if line.startswith("| p-value |"))
     assert p_row.split(" | ")[1] == fmt_p(res.pvalue)
-    d_row = next(line for line in md.splitlines() if line.startswith("| Cohen's d |"))
-    assert d_row.split(" | ")[1] == f"{d:.2f}"
+    holm_row = next(line for line in md.splitlines() if line.startswith("| p (Holm) |"))
+    assert holm_row.split(" | ")[1] == fmt_p(stats.grouped[0].result.t_test.p_holm)
+    pooled_row = next(
+        line for line in md.splitlines() if line.startswith("| Cohen's d (pooled SD) |")
+    )
+    assert pooled_row.split(" | ")[1] == f"{d_pooled:.2f}"
+    z_row = next(line for line in md.splitlines() if line.startswith("| Cohen's d_z |"))
+    assert z_row.split(" | ")[1] == f"{d_z:.2f}"
     assert "![End values](fig/end.svg)" in md
 
 
@@ -66,16 +74,17 @@ def test_table5_rows(retest_rows):
     rows = retest_rows()
     retest = retest_analysis(rows)
     md = report_markdown(retest=retest, figures=FIGURES)
-    assert "| Body | Δ OL | Δ IMC reservoir | p-value | d |" in md
+    assert "| Body | Δ OL | Δ IMC reservoir | p-value | p (Holm) | d |" in md
     spider = [r["noisy_fitness"] - r["original_fitness"] for r in rows if r["body"] == "spider"]
     ol, res = np.array(spider[:6]), np.array(spider[6:])
     t = sps.ttest_ind(ol, res)
     pooled = np.sqrt((ol.var(ddof=1) + res.var(ddof=1)) / 2)
     star = "*" if t.pvalue < 0.05 else ""
+    holm = fmt_p(retest.per_body[0].result.t_test.p_holm)
     expected = (
         f"| spider{star} | {fmt_num(ol.mean())} ± {fmt_num(ol.std(ddof=1))} | "
         f"{fmt_num(res.mean())} ± {fmt_num(res.std(ddof=1))} | {fmt_p(t.pvalue)} | "
-        f"{(ol.mean() - res.mean()) / pooled:.2f} |"
+        f"{holm} | {(ol.mean() - res.mean()) / pooled:.2f} |"
     )
     assert expected in md
     grouped = next(line for line in md.splitlines() if line.startswith("| Grouped |"))
@@ -105,7 +114,9 @@ def test_html_report(grid, retest_rows):
     assert page.startswith("<!DOCTYPE html>")
     assert '<img src="fig/curves.png" alt="Learning curves">' in page
     assert '<img src="x.png" alt="extra">' in page
-    assert "<th>Δ OL</th><th>Δ IMC reservoir</th><th>p-value</th><th>d</th>" in page
+    assert (
+        "<th>Δ OL</th><th>Δ IMC reservoir</th><th>p-value</th><th>p (Holm)</th><th>d</th>" in page
+    )
     assert page.count("<table>") == page.count("</table>") >= 5
     assert "<td>Grouped</td>" in page
 
@@ -116,3 +127,105 @@ def test_markdown_to_html_escapes_and_splits_cells():
     assert "<td>a|b</td><td>&lt;i&gt;</td>" in out
     assert "<p>text &amp; more</p>" in out
     assert markdown_to_html("![x](a.png)\n![broken\n").count("<img") == 1
+
+
+def _one_trial_rows(values_by_group):
+    return [
+        TrialRow(f"{body}-{controller}-{run}", body, controller, "bo", run, 1, v)
+        for (body, controller), values in values_by_group.items()
+        for run, v in enumerate(values)
+    ]
+
+
+def test_report_lists_failed_assumption_checks():
+    normal = [1.0, 1.1, 0.9, 1.05, 0.95, 1.02, 0.98]
+    skewed = [2.0, 2.01, 2.02, 1.99, 2.0, 2.01, 6.0]
+    stats = end_value_stats(
+        _one_trial_rows({("spider", "open_loop"): normal, ("spider", "imc_vanilla"): skewed})
+    )
+    md = report_markdown(stats)
+    assert "2 assumption check(s) failed at p < 0.05" in md
+    shapiro_p = fmt_p(sps.shapiro(skewed).pvalue)
+    assert (
+        f"| Shapiro-Wilk (normality of the group) | spider, IMC vanilla | {shapiro_p} | "
+        "Mann-Whitney U |"
+    ) in md
+    f_p = fmt_p(stats.per_body[0].result.f_test.p)
+    assert (
+        f"| F-test (equal variances) | OL vs IMC vanilla in spider | {f_p} | Mann-Whitney U |" in md
+    )
+    page = report_html(stats)
+    assert "<td>F-test (equal variances)</td>" in page
+
+
+def test_report_says_when_no_assumption_check_failed():
+    stats = end_value_stats(
+        _one_trial_rows(
+            {
+                ("spider", "open_loop"): [1.0, 1.1, 0.9, 1.05, 0.95, 1.02, 0.98],
+                ("spider", "imc_vanilla"): [2.0, 2.1, 1.9, 2.05, 1.95, 2.02, 1.98],
+            }
+        )
+    )
+    md = report_markdown(stats)
+    assert "No assumption check failed at p < 0.05" in md
+    assert "| Check | Where |" not in md
+
+
+def test_per_body_rows_carry_holm_and_mann_whitney(grid):
+    stats = end_value_stats(grid())
+    md = report_markdown(stats)
+    comp = stats.per_body[0]
+    r = comp.result
+    row = next(line for line in md.splitlines() if line.startswith("| spider | OL vs IMC vanilla"))
+    assert (
+        f"| {fmt_p(r.t_test.p)} | {fmt_p(r.t_test.p_holm)} | {r.cohens_d.d:.2f} | "
+        f"{r.mann_whitney.u:g} | {fmt_p(r.mann_whitney.p)} | {fmt_p(r.mann_whitney.p_holm)} |"
+    ) in row
+    assert "per-body t-tests 9, per-body Mann-Whitney U 9, grouped paired t-tests 3" in md
+    wilcoxon = next(line for line in md.splitlines() if line.startswith("| Wilcoxon p |"))
+    assert wilcoxon.split(" | ")[1] == fmt_p(stats.grouped[0].result.wilcoxon.p)
+
+
+def test_tracking_error_table(grid):
+    frame = grid(runs=2, trials=12)
+    frame["tracking_error"] = 0.01 * frame["number"] + (frame["run"] == 1) * 0.1
+    stats = end_value_stats(frame)
+    md = report_markdown(stats)
+    assert "## Tracking error" in md
+    assert (
+        "| Body | Condition | Experiments | All trials: mean ± SD | Last 10 trials: mean ± SD |"
+        in md
+    )
+    g = stats.tracking_error.groups[0]
+    # all 12 trials: mean 0.065 (run 0), 0.165 (run 1); last 10: 0.075, 0.175
+    assert g.all_trials.mean == pytest.approx(0.115)
+    assert g.last_trials.mean == pytest.approx(0.125)
+    expected = (
+        f"| spider | OL | 2 | {fmt_num(0.115)} ± {fmt_num(g.all_trials.std)} | "
+        f"{fmt_num(0.125)} ± {fmt_num(g.last_trials.std)} |"
+    )
+    assert expected in md
+    assert "## Tracking error" not in report_markdown(end_value_stats(grid()))
+
+
+def test_retest_section_names_sigma_repeats_and_d_dir(retest_rows):
+    rows = [{**r, "noise_sigma": 0.05} for r in retest_rows()]
+    rows += [{**r, "noise_sigma": 0.05, "noisy_fitness": r["noisy_fitness"] + 0.01} for r in rows]
+    retest = retest_analysis(rows)
+    md = report_markdown(retest=retest)
+    assert "Noise sigma 0.05, 2 repeats per experiment" in md
+    assert "### Delta D_dir per body" in md
+    d_dir = retest.delta_d_dir.per_body[0].result
+    row = next(
+        line
+        for line in md.split("### Delta D_dir per body")[1].splitlines()
+        if line.startswith("| spider")
+    )
+    assert (
+        f"| {fmt_p(d_dir.t_test.p)} | {fmt_p(d_dir.t_test.p_holm)} | {d_dir.cohens_d.d:.2f} |"
+        in row
+    )
+    grouped = next(line for line in md.splitlines() if line.startswith("| Grouped |"))
+    assert grouped.endswith(f"| {retest.grouped[0].result.cohens_d_pooled.d:.2f} |")
+    assert "| Body | Condition | Metric | n | Original | Noisy | Δ | Relative Δ |" in md

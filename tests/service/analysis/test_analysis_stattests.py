@@ -12,19 +12,25 @@ from service.analysis.stattests import (
     NOT_ENOUGH_DATA,
     EffectSize,
     FTest,
+    MannWhitney,
     NotEnoughData,
     ShapiroWilk,
     TTest,
+    Wilcoxon,
     cohens_d,
     compare_independent,
     compare_paired,
     f_test,
+    holm,
     independent_t,
+    mann_whitney,
     paired_d,
     paired_t,
     shapiro,
     stars,
     summary,
+    wilcoxon_signed_rank,
+    with_holm,
 )
 
 A = np.array([0.81, 1.20, 0.35, 1.72, 0.64, 0.98, 1.41, 0.22, 0.77, 1.05])
@@ -156,3 +162,126 @@ def test_summary():
     s = summary(A)
     assert (s.n, s.mean, s.std) == (10, pytest.approx(A.mean()), pytest.approx(A.std(ddof=1)))
     assert summary([]).to_dict() == {"n": 0, "mean": None, "std": None}
+
+
+def test_mann_whitney_matches_scipy_two_sided():
+    res = mann_whitney(A, B)
+    ref = sps.mannwhitneyu(A, B, alternative="two-sided")
+    assert isinstance(res, MannWhitney)
+    assert res.u == pytest.approx(ref.statistic, rel=1e-12)
+    assert res.p == pytest.approx(ref.pvalue, rel=1e-12)
+    assert res.p != pytest.approx(sps.mannwhitneyu(A, B, alternative="less").pvalue)
+    assert res.stars == stars(ref.pvalue)
+    assert res.p_holm is None  # no family yet
+
+
+def test_mann_whitney_accepts_one_constant_group():
+    # ranks need no spread within a group, unlike the t-test
+    res = mann_whitney([1.25, 1.25, 1.25], [1.0, 2.0, 3.0])
+    assert res.p == pytest.approx(sps.mannwhitneyu([1.25] * 3, [1.0, 2.0, 3.0]).pvalue)
+    assert isinstance(independent_t([1.25, 1.25, 1.25], [1.0, 2.0, 3.0]), NotEnoughData)
+
+
+def test_wilcoxon_matches_scipy_two_sided():
+    res = wilcoxon_signed_rank(P1, P2)
+    ref = sps.wilcoxon(P1, P2, alternative="two-sided")
+    assert isinstance(res, Wilcoxon)
+    assert res.w == pytest.approx(ref.statistic)
+    assert res.p == pytest.approx(ref.pvalue, rel=1e-12)
+    assert res.n == 6
+    # with a zero difference scipy drops it; so do we
+    q = P2.copy()
+    q[0] = P1[0]
+    dropped = wilcoxon_signed_rank(P1, q)
+    assert dropped.n == 5
+    assert dropped.p == pytest.approx(sps.wilcoxon(P1, q).pvalue)
+
+
+def test_rank_tests_not_enough_data():
+    for res in (
+        mann_whitney([1.0], A),
+        mann_whitney(A, []),
+        mann_whitney([2.0, 2.0], [2.0, 2.0, 2.0]),
+        wilcoxon_signed_rank([1.0], [2.0]),
+        wilcoxon_signed_rank(P1, P1),
+        wilcoxon_signed_rank([1.0, 2.0, 3.0], [0.0, 2.0, 3.0]),
+    ):
+        assert isinstance(res, NotEnoughData)
+        assert res.reason
+    with pytest.raises(ValueError):
+        wilcoxon_signed_rank(P1, P2[:-1])
+
+
+def test_holm_hand_computed():
+    assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    # sorted 0.01, 0.04, 0.2, 0.6 times 4, 3, 2, 1 -> 0.04, 0.12, 0.4, 0.6
+    assert holm([0.2, 0.6, 0.01, 0.04]) == pytest.approx([0.4, 0.6, 0.04, 0.12])
+    # monotone: a larger raw p never gets a smaller adjusted one; capped at 1
+    assert holm([0.3, 0.02, 0.5]) == pytest.approx([0.6, 0.06, 0.6])
+    assert holm([0.6, 0.7]) == pytest.approx([1.0, 1.0])
+    assert holm([0.03]) == pytest.approx([0.03])
+    assert holm([]) == []
+
+
+def test_holm_properties():
+    rng = np.random.default_rng(3)
+    for m in (2, 5, 18):
+        p = rng.uniform(0, 0.2, m)
+        adj = np.array(holm(p))
+        assert (adj >= p - 1e-15).all() and (adj <= 1).all()
+        order = np.argsort(p)
+        assert (np.diff(adj[order]) >= -1e-15).all()
+        assert adj[order[0]] == pytest.approx(min(1.0, m * p[order[0]]))
+        perm = rng.permutation(m)
+        assert np.array(holm(p[perm])) == pytest.approx(adj[perm])
+    with pytest.raises(ValueError):
+        holm([0.1, float("nan")])
+    with pytest.raises(ValueError):
+        holm([1.5])
+
+
+def test_holm_step_down_by_hand_with_ties():
+    # Sorted: 0.001*6, 0.013*5, 0.04*4, 0.04*3 -> kept monotone at 0.16, 0.2*2, 0.7*1.
+    p = [0.001, 0.2, 0.013, 0.04, 0.04, 0.7]
+    assert holm(p) == pytest.approx([0.006, 0.4, 0.065, 0.16, 0.16, 0.7])
+
+
+def test_with_holm_leaves_not_enough_data_out_of_the_family():
+    t1, t2 = independent_t(A, B), independent_t(A, A + 0.1 * np.arange(10))
+    bad = independent_t([1.0], A)
+    out = with_holm([t1, bad, t2])
+    assert out[1] is bad
+    expected = holm([t1.p, t2.p])  # a family of two, not three
+    assert (out[0].p_holm, out[2].p_holm) == (
+        pytest.approx(expected[0]),
+        pytest.approx(expected[1]),
+    )
+    assert out[0].holm_stars == stars(expected[0])
+    assert out[0].p == t1.p  # the raw p stays
+    assert out[0].to_dict()["p_holm"] == pytest.approx(expected[0])
+
+
+def test_compare_paired_reports_both_d_forms():
+    res = compare_paired(P1, P2)
+    pooled = np.sqrt((P1.var(ddof=1) + P2.var(ddof=1)) / 2)
+    assert res.cohens_d_pooled.d == pytest.approx((P1.mean() - P2.mean()) / pooled, rel=1e-12)
+    assert res.cohens_d_pooled.d == pytest.approx(cohens_d(P1, P2).d)
+    assert res.cohens_d_z.d == pytest.approx(paired_d(P1, P2).d)
+    assert abs(res.cohens_d_pooled.d - res.cohens_d_z.d) > 0.1
+    assert res.wilcoxon.p == pytest.approx(sps.wilcoxon(P1, P2).pvalue)
+    assert res.shapiro_differences.p == pytest.approx(sps.shapiro(P1 - P2).pvalue)
+    assert set(res.to_dict()) == {
+        "a",
+        "b",
+        "t_test",
+        "cohens_d_pooled",
+        "cohens_d_z",
+        "wilcoxon",
+        "shapiro_differences",
+    }
+
+
+def test_compare_independent_carries_mann_whitney():
+    d = compare_independent(A, B).to_dict()
+    assert d["mann_whitney"]["p"] == pytest.approx(sps.mannwhitneyu(A, B).pvalue)
+    assert set(d["t_test"]) == {"t", "df", "p", "stars", "p_holm", "holm_stars", "status"}

@@ -1,6 +1,7 @@
 // The noise retest as box plots: fitness, D_dir and D_dev of each experiment's best
-// trial replayed without and with noise, per (body, controller, learner)
-// (GET /grids/{id}/retest, service.analysis.RetestAnalysis).
+// trial replayed without and with noise (the noisy value: the mean of its repeats), per
+// (body, controller, learner), at one noise sigma (GET /grids/{id}/retest,
+// service.analysis.RetestAnalysis).
 
 import { h, note } from "../dom.js";
 import { conditionLabel, severalLearners } from "../labels.js";
@@ -12,7 +13,9 @@ const METRICS = [
   ["d_dev", "D_dev (m)"],
 ];
 
-export function renderRetest(container, result) {
+/** Box plots of `result` (a RetestAnalysis); `sigma` names the noise in each title, so
+ * that a saved plot still says which retest it is. */
+export function renderRetest(container, result, sigma = null) {
   const exps = (result && result.experiments) || [];
   if (!exps.length) {
     container.replaceChildren(note("no retest yet: no best trial has been replayed with noise"));
@@ -40,7 +43,12 @@ export function renderRetest(container, result) {
     draw(
       boxes[i],
       [trace("original", "without noise", "#1f77b4"), trace("noisy", "with noise", "#ff7f0e")],
-      { title: { text: title }, boxmode: "group", height: 340, yaxis: { title: { text: title } } },
+      {
+        title: { text: sigma === null ? title : `${title}, noise sigma ${sigma}` },
+        boxmode: "group",
+        height: 340,
+        yaxis: { title: { text: title } },
+      },
     );
   });
   return true;

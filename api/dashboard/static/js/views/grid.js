@@ -140,18 +140,51 @@ export function gridView(root, id) {
     }
   }
 
-  // GET /grids/{id}/retest answers {data: rows, count, analysis: RetestAnalysis};
-  // POST runs the retest (replays every completed experiment's best trial; blocks).
+  // GET /grids/{id}/retest[?sigma=] answers the stored retest of one noise sigma
+  // (default: the newest): {sigma, sigmas, repeats, data, count, analysis}. Two sigmas
+  // never share an analysis, so the section names the one it shows and, when the grid
+  // has several, offers the others. POST runs a retest (replays every completed
+  // experiment's best trial `repeats` times; blocks until done).
   let retestRunning = false;
   let gridFinished = false;
+  let retestSigma = null; // the sigma chosen in the select; null: the newest
+  let retestAsked = 0; // a late answer for another sigma must not overwrite a newer one
+  const sigmaInput = h("input", {
+    type: "number", class: "retest-new-sigma", min: 0, max: 1, step: 0.01, value: 0.05,
+    "aria-label": "noise sigma of the retest to run", style: { width: "6em" },
+  });
+  const repeatsInput = h("input", {
+    type: "number", class: "retest-new-repeats", min: 1, max: 50, step: 1, value: 5,
+    "aria-label": "repeats per experiment of the retest to run", style: { width: "4.5em" },
+  });
   const retestButton = h("button", { type: "button", class: "run-retest", onclick: () => runRetest() }, "Run the noise retest");
 
+  /** The POST body from the inputs, or the problem with them (checked here, so that a
+   * typo never reaches the server as a 422). */
+  function newRetest() {
+    const sigma = Number(sigmaInput.value);
+    const repeats = Number(repeatsInput.value);
+    if (sigmaInput.value === "" || !Number.isFinite(sigma) || sigma < 0 || sigma > 1) {
+      return { problem: "noise sigma must be a number from 0 to 1" };
+    }
+    if (!Number.isInteger(repeats) || repeats < 1 || repeats > 50) {
+      return { problem: "repeats must be a whole number from 1 to 50" };
+    }
+    return { body: { sigma, repeats } };
+  }
+
   async function runRetest() {
+    const { body, problem } = newRetest();
+    if (problem) {
+      retest.body.append(note(problem, "warn"));
+      return;
+    }
     retestRunning = true;
     retestButton.disabled = true;
     retestButton.textContent = "replaying the best trials with noise…";
     try {
-      await api(`/grids/${id}/retest`, { method: "POST", body: {} });
+      await api(`/grids/${id}/retest`, { method: "POST", body });
+      retestSigma = null; // show what just ran: it is the newest now
       await loadRetest();
     } catch (err) {
       retest.body.append(failure(err, "retest"));
@@ -166,14 +199,53 @@ export function gridView(root, id) {
     if (!retestHasPost) return null;
     retestButton.disabled = retestRunning || !gridFinished;
     retestButton.title = gridFinished ? "" : "available once every experiment has finished";
-    return h("div", { class: "toolbar" }, retestButton);
+    return h(
+      "div",
+      { class: "toolbar retest-run", style: { alignItems: "center" } },
+      h("span", {}, "new retest:"),
+      h("label", {}, "noise sigma ", sigmaInput),
+      h("label", {}, "repeats ", repeatsInput),
+      retestButton,
+    );
+  }
+
+  /** What is shown: "noise sigma 0.05 · 5 repeats", and a choice of the other sigmas. */
+  function retestCaption(r) {
+    const plural = (n) => (n === 1 ? "1 repeat" : `${n} repeats`);
+    const replays = ((r.analysis && r.analysis.experiments) || []).map((e) => e.replays);
+    const fewest = replays.length ? Math.min(...replays) : r.repeats;
+    const repeats = fewest < r.repeats ? `${fewest}–${r.repeats} repeats` : plural(r.repeats);
+    const parts = [h("strong", { class: "retest-what" }, `noise sigma ${r.sigma} · ${repeats}`)];
+    if (r.sigmas && r.sigmas.length > 1) {
+      const select = h(
+        "select",
+        {
+          class: "retest-sigma",
+          "aria-label": "noise sigma shown",
+          onchange: (ev) => {
+            retestSigma = Number(ev.target.value);
+            loadRetest();
+          },
+        },
+        r.sigmas.map((s) => h("option", { value: String(s), selected: s === r.sigma }, `sigma ${s}`)),
+      );
+      parts.push(h("label", {}, "· show the retest at ", select));
+    }
+    return h(
+      "div",
+      { class: "toolbar retest-caption", style: { alignItems: "center" }, dataset: { sigma: String(r.sigma), repeats: String(r.repeats) } },
+      parts,
+    );
   }
 
   let retestHasPost = false;
   async function loadRetest() {
+    const asked = ++retestAsked;
     try {
       retestHasPost = await hasRoute("/grids/{}/retest");
-      const r = await analysis("/grids/{}/retest", `/grids/${id}/retest`);
+      const query = retestSigma === null ? "" : `?sigma=${encodeURIComponent(String(retestSigma))}`;
+      const r = await analysis("/grids/{}/retest", `/grids/${id}/retest${query}`);
+      if (asked !== retestAsked) return;
       if (r === null) {
         fill(retest.body, note("no retest yet: this server has no retest endpoint"));
         return;
@@ -184,10 +256,20 @@ export function gridView(root, id) {
         return;
       }
       const boxes = h("div");
-      fill(retest.body, retestActions(), boxes);
-      renderRetest(boxes, result);
-      retest.body.append(h("h3", {}, "Δ fitness under noise (noisy − original)"), statsBlock(result, "Δ fitness"));
+      const named = r.sigma !== undefined && r.sigma !== null;
+      fill(retest.body, named ? retestCaption(r) : null, retestActions(), boxes);
+      renderRetest(boxes, result, named ? r.sigma : null);
+      retest.body.append(
+        h("h3", {}, "Δ fitness under noise (noisy − original; each experiment's mean over its repeats)"),
+        statsBlock(result, "Δ fitness"),
+      );
     } catch (err) {
+      if (asked !== retestAsked) return;
+      if (err instanceof ApiError && err.status === 422 && retestSigma !== null) {
+        retestSigma = null; // the chosen sigma is gone: back to the newest
+        await loadRetest();
+        return;
+      }
       fill(retest.body, failure(err, "retest"));
     }
   }

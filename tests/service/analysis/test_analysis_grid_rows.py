@@ -1,0 +1,89 @@
+"""The grid's trial rows from the database carry the tracking error to the statistics."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from db import Database, store
+from service import grid_analysis
+
+
+@pytest.fixture
+def db(tmp_path):
+    d = Database(f"sqlite:///{tmp_path}/t.db")
+    d.migrate()
+    yield d
+    d.dispose()
+
+
+def _grid_with_trials(db: Database) -> int:
+    with db.session() as s:
+        g = store.create_grid(
+            s,
+            name="g",
+            seed=1,
+            spec={"x": 1},
+            experiments=[
+                dict(
+                    body="spider",
+                    controller=controller,
+                    learner="bo",
+                    run=0,
+                    seed=10,
+                    trials_total=3,
+                    trial_seconds=1.0,
+                )
+                for controller in ("open_loop", "imc_vanilla")
+            ],
+        )
+        gid = g.id
+        ol, imc = store.grid_experiment_ids(s, gid)
+    tracking = {ol: [None, None, None], imc: [0.3, None, 0.1]}
+    for eid in (ol, imc):
+        with db.session() as s:
+            store.claim(s, eid, "t")
+            for n in (1, 2, 3):
+                rec = {
+                    "number": n,
+                    "params": [0.1 * n],
+                    "fitness": 0.5 * n,
+                    "tracking_error": tracking[eid][n - 1],
+                }
+                assert store.commit_trial(s, eid, "t", rec) == "ok"
+    return gid
+
+
+def test_trial_rows_carry_tracking_error(db):
+    gid = _grid_with_trials(db)
+    rows, totals = grid_analysis.trial_rows(db, gid)
+    assert list(rows.columns) == [
+        "experiment_id",
+        "body",
+        "controller",
+        "learner",
+        "run",
+        "number",
+        "fitness",
+        "tracking_error",
+    ]
+    imc = rows[rows["controller"] == "imc_vanilla"]
+    values = imc["tracking_error"].tolist()
+    assert values[0] == pytest.approx(0.3) and math.isnan(values[1])
+    assert values[2] == pytest.approx(0.1)
+    assert set(totals.values()) == {3}
+    stats = grid_analysis.stats(db, gid)
+    (group,) = stats.tracking_error.groups  # open loop has no tracking error
+    assert (group.controller, group.experiments) == ("imc_vanilla", 1)
+    assert group.all_trials.mean == pytest.approx(0.2)
+
+
+def test_grid_fitness_rows_keeps_its_three_columns_by_default(db):
+    gid = _grid_with_trials(db)
+    with db.session(write=False) as s:
+        plain = store.grid_fitness_rows(s, gid)
+        wide = store.grid_fitness_rows(s, gid, tracking_error=True)
+    assert all(len(r) == 3 for r in plain)
+    assert [r[:3] for r in wide] == plain
+    assert [r[3] for r in wide][3:] == [pytest.approx(0.3), None, pytest.approx(0.1)]
