@@ -12,6 +12,7 @@ against the "no change" predictor for the IMCs.
 from __future__ import annotations
 
 import argparse
+import json
 import time
 
 from robots.body import builtin_body_names
@@ -47,9 +48,9 @@ def main() -> None:
     ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS))
     ap.add_argument("--bodies", nargs="+", default=builtin_body_names())
     ap.add_argument("--option", action="append", default=[],
-                    help="controller option key=value (float), e.g. lr=0.001")
+                    help="controller option key=JSON value, e.g. lr=0.001 or feedback=false")
     args = ap.parse_args()
-    options = {k: float(v) for k, v in (o.split("=", 1) for o in args.option)}
+    options = {k: json.loads(v) for k, v in (o.split("=", 1) for o in args.option)}
     t0 = time.time()
     print(f"servo {args.servo}, {args.trials} trials x {args.seconds} s, options {options}")
     print(f"{'body':8s} {'controller':24s} {'seed':>4s} {'first':>7s} {'last':>7s} "

@@ -136,7 +136,12 @@ class Simulation:
         self._last_xy = xy.copy()
 
     def _apply(self, u: np.ndarray) -> None:
-        """Write the servo targets for normalised command ``u`` and run one period.
+        """Write the servo targets for normalised command ``u`` and run one period."""
+        self.write_targets(u)
+        mujoco.mj_step(self.model, self.data, self.nstep)
+
+    def write_targets(self, u: np.ndarray) -> None:
+        """Write the servo targets of normalised command ``u`` (no noise, no clipping).
 
         Position servo: the target angle. Revolve servo: the speed
         ``P (target - phi)`` from the angle now, clipped to the no-load speed and held
@@ -152,7 +157,6 @@ class Simulation:
             self.data.act[:] = np.clip(phi, -self._range, self._range)
         else:
             self.data.ctrl[:] = target
-        mujoco.mj_step(self.model, self.data, self.nstep)
 
     @property
     def time(self) -> float:

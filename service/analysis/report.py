@@ -471,7 +471,8 @@ NOTES = [
     "- Independent t-test: Student's, equal variances, df = n_a + n_b − 2; "
     "Cohen's d = (mean_a − mean_b) / pooled SD.",
     "- Paired t-test over bodies: df = bodies − 1. Cohen's d (pooled SD), the thesis' "
-    "grouped d: (mean_a − mean_b) / pooled SD of the two samples of per-body means; "
+    "grouped d: (mean_a − mean_b) / pooled population SD (ddof 0, as the thesis) of "
+    "the two samples of per-body means; "
     "Cohen's d_z: mean of the differences / SD of the differences.",
     "- Rank tests (two-sided): Mann-Whitney U beside each per-body t-test, Wilcoxon "
     "signed-rank beside each grouped paired t-test.",

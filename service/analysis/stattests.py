@@ -10,8 +10,9 @@ Conventions (the thesis names the tests, not every formula):
   sqrt(((n_a - 1) var_a + (n_b - 1) var_b) / (n_a + n_b - 2)), variances with ddof=1;
 * paired t-test: over pairs (a_i, b_i), df = n - 1;
 * Cohen's d (paired, often written d_z): mean(a - b) / sd(a - b, ddof=1);
-* Cohen's d over bodies (the thesis' grouped d): the independent form on the two
-  samples of per-body means, reported beside d_z so either can be quoted;
+* Cohen's d over bodies (the thesis' grouped d): the pooled form on the two samples of
+  per-body means with population variances (ddof=0), as the thesis computed it,
+  reported beside d_z so either can be quoted;
 * F-test of variances: F = var_a / var_b, df = (n_a - 1, n_b - 1), two-sided
   p = 2 * min(P(F' <= F), P(F' >= F)), capped at 1;
 * Shapiro-Wilk: needs n >= 3;
@@ -204,14 +205,21 @@ def independent_t(a: Any, b: Any) -> TTest | NotEnoughData:
     return TTest(t=float(res.statistic), df=int(xa.size + xb.size - 2), p=p, stars=stars(p))
 
 
-def cohens_d(a: Any, b: Any) -> EffectSize | NotEnoughData:
-    """Cohen's d with the pooled SD, (mean_a - mean_b) / s_pooled."""
+def cohens_d(a: Any, b: Any, ddof: int = 1) -> EffectSize | NotEnoughData:
+    """Cohen's d with the pooled SD, (mean_a - mean_b) / s_pooled.
+
+    ``ddof=1`` (the default) pools the sample variances; ``ddof=0`` pools the
+    population variances, ``sqrt((n_a var_a + n_b var_b) / (n_a + n_b))``, which is how
+    the thesis computed its grouped d (it reproduces Table 5's 1.24 from its per-body
+    rows; the sample form gives 1.14).
+    """
     xa, xb = _array(a), _array(b)
     if (bad := _check_groups(a=xa, b=xb)) is not None:
         return bad
     na, nb = xa.size, xb.size
     pooled = np.sqrt(
-        ((na - 1) * np.var(xa, ddof=1) + (nb - 1) * np.var(xb, ddof=1)) / (na + nb - 2)
+        ((na - ddof) * np.var(xa, ddof=ddof) + (nb - ddof) * np.var(xb, ddof=ddof))
+        / (na + nb - 2 * ddof)
     )
     return EffectSize(d=float((np.mean(xa) - np.mean(xb)) / pooled))
 
@@ -389,7 +397,7 @@ def compare_paired(a: Any, b: Any) -> PairedComparison:
         a=summary(a),
         b=summary(b),
         t_test=t_test,
-        cohens_d_pooled=cohens_d(a, b),
+        cohens_d_pooled=cohens_d(a, b, ddof=0),
         cohens_d_z=paired_d(a, b),
         wilcoxon=wilcoxon_signed_rank(a, b),
         shapiro_differences=shapiro(_array(a) - _array(b)),

@@ -1,9 +1,12 @@
-"""A real nursery service holding one tiny finished grid, and a headless Chromium.
+"""A real nursery service holding two small finished grids, and a headless Chromium.
 
 The service is the app of ``api.app.create_app`` with its dispatcher on (Ray), a SQLite
 file in a temporary folder, served by uvicorn on a free loopback port; the dashboard is
-mounted on it with ``mount_dashboard`` unless the app factory already does. The grid
-is 1 body x 2 controllers x 2 runs x 3 trials of 1 s, run to the end before any test.
+mounted on it with ``mount_dashboard`` unless the app factory already does. Two grids
+run to the end before any test: "tiny", 1 body x 2 controllers x 2 runs x 3 trials of
+1 s (position servo, BO), and "mixed", 1 other body x P feedback x 2 learners (BO and
+random search, one initial sample) x 2 runs x 3 trials of 1 s on the revolve servo
+(p 1.5).
 """
 
 from __future__ import annotations
@@ -41,6 +44,19 @@ TINY_GRID = {
     "trial_seconds": 1.0,
     "seed": 7,
 }
+MIXED_GRID = {
+    "name": "mixed",
+    "bodies": ["gecko"],
+    "controllers": ["p_feedback"],
+    "learners": ["bo", "random"],
+    "runs": 2,
+    "trials": 3,
+    "trial_seconds": 1.0,
+    "seed": 11,
+    "learner_options": {"n_init": 1},  # BO's own choices from trial 2 on
+    "servo": "revolve",
+    "servo_options": {"p": 1.5},
+}
 GRID_TIMEOUT_S = 240.0
 
 
@@ -65,6 +81,8 @@ class Service:
     grid: dict[str, Any]
     experiments: list[dict[str, Any]]
     db_url: str
+    mixed: dict[str, Any]
+    mixed_experiments: list[dict[str, Any]]
 
 
 @pytest.fixture(scope="session")
@@ -76,19 +94,28 @@ def service(tmp_path_factory) -> Iterator[Service]:
     settings = settings_for(tmp)
     app = with_dashboard(create_app(settings))
     with ServerThread(app) as srv, httpx.Client(base_url=srv.url, timeout=30) as client:
-        r = client.post("/api/v1/grids", json=TINY_GRID)
-        assert r.status_code == 201, r.text
-        gid = r.json()["id"]
+        ids = []
+        for spec in (TINY_GRID, MIXED_GRID):
+            r = client.post("/api/v1/grids", json=spec)
+            assert r.status_code == 201, r.text
+            ids.append(r.json()["id"])
         t0 = time.monotonic()
-        grid = wait_for(
-            lambda: (g := client.get(f"/api/v1/grids/{gid}").json()) and finished(g) and g,
-            timeout=GRID_TIMEOUT_S,
-            every=0.5,
-        )
-        print(f"tiny grid finished in {time.monotonic() - t0:.1f} s")
-        assert grid["states"]["completed"] == 4, grid
-        exps = client.get("/api/v1/experiments", params={"grid_id": gid}).json()["data"]
-        yield Service(srv.url, client, grid, exps, settings.db_url)
+        grids = [
+            wait_for(
+                lambda gid=gid: (g := client.get(f"/api/v1/grids/{gid}").json()) and finished(g) and g,
+                timeout=GRID_TIMEOUT_S,
+                every=0.5,
+            )
+            for gid in ids
+        ]
+        print(f"tiny and mixed grids finished in {time.monotonic() - t0:.1f} s")
+        for grid in grids:
+            assert grid["states"]["completed"] == 4, grid
+        exps = [
+            client.get("/api/v1/experiments", params={"grid_id": gid}).json()["data"]
+            for gid in ids
+        ]
+        yield Service(srv.url, client, grids[0], exps[0], settings.db_url, grids[1], exps[1])
 
 
 @pytest.fixture(scope="session")

@@ -12,7 +12,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.dashboard.conftest import TINY_GRID, finished
+from tests.dashboard.conftest import MIXED_GRID, SCREENSHOTS, TINY_GRID, finished
 
 TRIALS = TINY_GRID["trials"]
 WAIT_MS = 20_000
@@ -33,8 +33,55 @@ PICTURE_SETTLED = """(sel) => {
 }"""
 
 
+# The mean traces of the first curves plot with their line colour and dash, and what
+# plotly's legend shows: each entry's text and the stroke of its line sample.
+CURVE_LEGEND = """() => {
+    const el = document.querySelector('#grid-curves .js-plotly-plot');
+    return {
+        means: el.data.filter((t) => t.meta && t.meta.role === 'mean').map((t) => ({
+            name: t.name, learner: t.meta.learner, controller: t.meta.controller,
+            colour: t.line.color, dash: t.line.dash})),
+        legend: [...el.querySelectorAll('.legend .traces')].map((g) => ({
+            text: g.querySelector('.legendtext').textContent,
+            stroke: g.querySelector('.legendlines path').style.stroke})),
+    };
+}"""
+
+
 def open_page(tab, service, hash_: str) -> None:
     tab.page.goto(f"{service.url}/{hash_}")
+
+
+def pvalue(p: float | None) -> str:
+    """The page's format of a p value (dom.js pValue)."""
+    if p is None:
+        return "–"
+    return "<0.001" if p < 0.001 else f"{p:.3f}"
+
+
+def rgb(hex_colour: str) -> str:
+    """"#1f77b4" as the browser writes a style colour: "rgb(31, 119, 180)"."""
+    r, g, b = (int(hex_colour[i : i + 2], 16) for i in (1, 3, 5))
+    return f"rgb({r}, {g}, {b})"
+
+
+def section_shot(page, selector: str, name: str) -> None:
+    """A screenshot of one part of the page, beside the full-page ones."""
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    page.locator(selector).screenshot(path=str(SCREENSHOTS / f"{name}.png"))
+
+
+def header_of(page, selector: str) -> list[str]:
+    return page.locator(f"{selector} thead th").all_inner_texts()
+
+
+def facts_of(page, selector: str) -> dict[str, str]:
+    """A page's settings list (dl.facts) as {dt: dd}."""
+    return page.evaluate(
+        """(sel) => Object.fromEntries([...document.querySelectorAll(sel + ' dl.facts dt')]
+            .map((dt) => [dt.textContent, dt.nextElementSibling.textContent]))""",
+        selector,
+    )
 
 
 def test_grid_list_shows_the_grid_with_its_progress(tab, service):
@@ -98,6 +145,34 @@ def test_grid_page_curves_stats_and_experiments(tab, service):
     assert cells[0] == "spider" and cells[4] == "2"  # df = 2 + 2 - 2
     assert page.locator("#grid-stats table.stats-grouped").count() == 1
 
+    # Holm p and the rank tests beside each t-test, as the stats endpoint gives them
+    st = service.client.get(f"/api/v1/grids/{g['id']}/stats").json()
+    head = header_of(page, "#grid-stats table.stats-per-body")
+    pair = st["per_body"][0]
+    assert cells[head.index("p (Holm)")] == pvalue(pair["t_test"]["p_holm"]) + (
+        f" {pair['t_test']['holm_stars']}" if pair["t_test"]["holm_stars"] else ""
+    )
+    assert cells[head.index("U p")].startswith(pvalue(pair["mann_whitney"]["p"]))
+    assert "U p (Holm)" in head
+    grouped_head = header_of(page, "#grid-stats table.stats-grouped")
+    assert {"p (Holm)", "Cohen's d (pooled SD)", "Cohen's d_z", "Wilcoxon p"} <= set(grouped_head)
+    assert "Cohen's d" not in grouped_head  # the grouped d is named by its form
+    # the tracking-error table: one row per group, its means as the endpoint says
+    tracking = page.locator("#grid-stats table.stats-tracking tbody tr")
+    assert tracking.count() == len(st["tracking_error"]["groups"]) == 2
+    track_head = header_of(page, "#grid-stats table.stats-tracking")
+    assert f"mean (last {st['tracking_error']['last_trials']})" in track_head
+    for i, group in enumerate(st["tracking_error"]["groups"]):
+        row = tracking.nth(i).locator("td").all_inner_texts()
+        assert float(row[3]) == pytest.approx(group["all_trials"]["mean"], rel=1e-3)
+    assert "assumption checks" in page.locator("#grid-stats").inner_text()
+    section_shot(page, "#grid-stats", "grid-stats")
+
+    # the grid's settings name the servo (the default: position) and the learner
+    facts = facts_of(page, "#grid-summary")
+    assert facts["servo"] == "position"
+    assert facts["learners"] == "bo (Bayesian optimisation)"
+
     exps = page.locator("#grid-experiments table.experiments tbody tr")
     assert exps.count() == 4
     assert page.locator('#grid-experiments a[href^="#/experiments/"]').count() == 4
@@ -119,7 +194,34 @@ def test_grid_page_curves_stats_and_experiments(tab, service):
         [(m, "original"), (m, "noisy")] for m in ("fitness", "d_dir", "d_dev")
     ]
     assert all(t["n"] == 4 for b in boxes for t in b)
-    assert page.locator("#grid-retest table.stats-per-body tbody tr").count() == 1
+    fitness = page.locator('#grid-retest .retest-delta[data-delta="fitness"]')
+    assert fitness.locator("table.stats-per-body tbody tr").count() == 1
+    # Δ D_dir: the same tables as Δ fitness, from analysis.delta_d_dir
+    rt = service.client.get(f"/api/v1/grids/{g['id']}/retest").json()["analysis"]
+    d_dir = page.locator('#grid-retest .retest-delta[data-delta="d_dir"]')
+    assert "Δ D_dir" in d_dir.locator("h3").first.inner_text()
+    groups = d_dir.locator("table.stats-groups tbody tr")
+    assert groups.count() == len(rt["delta_d_dir"]["groups"]) == 2
+    assert "mean Δ D_dir" in header_of(page, '#grid-retest .retest-delta[data-delta="d_dir"] table.stats-groups')
+    shown = [float(groups.nth(i).locator("td").nth(3).inner_text()) for i in range(2)]
+    assert shown == pytest.approx([x["mean"] for x in rt["delta_d_dir"]["groups"]], rel=1e-3)
+    assert d_dir.locator("table.stats-per-body tbody tr").count() == 1
+    assert "p (Holm)" in header_of(page, '#grid-retest .retest-delta[data-delta="d_dir"] table.stats-per-body')
+    assert d_dir.locator("table.stats-grouped").count() == 1
+    # each experiment's relative Δ, folded
+    per_exp = page.locator("#grid-retest details.retest-experiments")
+    per_exp.locator("summary").click()
+    rows = per_exp.locator("table.retest-per-experiment tbody tr")
+    assert rows.count() == 4
+    rel_col = header_of(page, "#grid-retest table.retest-per-experiment").index("relative Δ fitness")
+    want = {f"#{e['experiment_id']}": e["relative_delta"]["fitness"] for e in rt["experiments"]}
+    for i in range(4):
+        row = rows.nth(i).locator("td").all_inner_texts()
+        if want[row[0]] is None:
+            assert row[rel_col] == "–"
+        else:
+            assert float(row[rel_col]) == pytest.approx(want[row[0]], rel=1e-2)
+    section_shot(page, "#grid-retest", "grid-retest-deltas")
     # Figures download with the token-capable fetch (a blob), named after the grid.
     with page.expect_download(timeout=60_000) as dl:
         page.click('button[data-download$="figures/curves?format=svg"]')
@@ -129,6 +231,92 @@ def test_grid_page_curves_stats_and_experiments(tab, service):
     page.click('#grid-curves button[data-kind="best"]')
     page.wait_for_timeout(500)
     tab.shot("grid")
+    tab.assert_clean()
+
+
+def test_mixed_grid_tells_learners_apart_and_names_its_servo(tab, service):
+    """BO and random search on one controller: two legend entries, each in its own
+    colour (the figures' condition colour) and dash, named with the learner; the
+    statistics compare them; the grid's settings say "servo: revolve (p 1.5)"."""
+    from service.analysis.labels import condition_colour
+
+    g = service.mixed
+    open_page(tab, service, f"#/grids/{g['id']}")
+    page = tab.page
+    page.wait_for_function(
+        "() => { const el = document.querySelector('#grid-curves .js-plotly-plot');"
+        " return !!el && !!el.data && el.querySelectorAll('.legend .traces').length > 0; }",
+        timeout=WAIT_MS,
+    )
+    shown = page.evaluate(CURVE_LEGEND)
+    assert [m["name"] for m in shown["means"]] == ["P feedback (bo)", "P feedback (random)"]
+    colours = {m["learner"]: m["colour"] for m in shown["means"]}
+    assert colours["bo"] != colours["random"]
+    for m in shown["means"]:
+        assert m["colour"] == condition_colour((m["controller"], m["learner"]))
+    assert [m["dash"] for m in shown["means"]] == ["solid", "dash"]
+    # plotly's legend: one entry per condition, each drawn in its curve's colour
+    assert [e["text"] for e in shown["legend"]] == ["P feedback (bo)", "P feedback (random)"]
+    assert [e["stroke"] for e in shown["legend"]] == [
+        rgb(condition_colour(("p_feedback", "bo"))),
+        rgb(condition_colour(("p_feedback", "random"))),
+    ]
+
+    facts = facts_of(page, "#grid-summary")
+    assert facts["servo"] == "revolve (p 1.5)"
+    assert facts["controllers"] == "P feedback"
+    assert facts["learners"] == "bo (Bayesian optimisation), random (random search)"
+
+    # the end values compare the two learners, named, with a Holm p
+    per_body = page.locator("#grid-stats table.stats-per-body tbody tr")
+    per_body.first.wait_for(timeout=WAIT_MS)
+    cells = per_body.first.locator("td").all_inner_texts()
+    assert cells[:3] == [MIXED_GRID["bodies"][0], "P feedback (bo)", "P feedback (random)"]
+    assert "p (Holm)" in header_of(page, "#grid-stats table.stats-per-body")
+    groups = page.locator("#grid-stats table.stats-groups tbody tr").all_inner_texts()
+    assert [r.split("\t")[1] for r in groups] == ["P feedback (bo)", "P feedback (random)"]
+    page.wait_for_timeout(300)
+    tab.shot("grid-mixed")
+    section_shot(page, "#grid-curves", "grid-mixed-curves")
+
+    # an experiment of the grid names its servo and learner too
+    e = next(x for x in service.mixed_experiments if x["learner"] == "random")
+    open_page(tab, service, f"#/experiments/{e['id']}")
+    page.locator("#experiment-summary dl.facts").wait_for(timeout=WAIT_MS)
+    facts = facts_of(page, "#experiment-summary")
+    assert facts["servo"] == "revolve (p 1.5)"
+    assert facts["controller"] == "P feedback"
+    assert facts["learner"] == "random (random search)"
+    tab.assert_clean()
+
+
+def test_condition_labels_and_colours_match_the_figures(tab, service):
+    """labels.js mirrors service/analysis/labels.py: every controller's label, and one
+    colour per (controller, learner), the same as the figures and the report use."""
+    from service.analysis import labels
+
+    open_page(tab, service, "#/")
+    learners = ["bo", "random", "local", "other"]
+    controllers = [*labels.CONTROLLER_LABELS, "some_new_controller"]
+    js = tab.page.evaluate(
+        """async ([controllers, learners]) => {
+            const m = await import('/dashboard/static/js/labels.js');
+            return {
+                labels: controllers.map((c) => m.controllerLabel(c)),
+                colours: controllers.map((c) => learners.map((l) => m.conditionColour(c, l))),
+                named: m.conditionLabel('imc_reservoir', 'local', true),
+                servo: [m.servoText('revolve', {p: 1.5}), m.servoText('position', {}),
+                        m.servoText(null, null)],
+            };
+        }""",
+        [controllers, learners],
+    )
+    assert js["labels"] == [labels.controller_label(c) for c in controllers]
+    assert js["colours"] == [[labels.condition_colour((c, l)) for l in learners] for c in controllers]
+    assert js["named"] == labels.condition_label(("imc_reservoir", "local"), True)
+    flat = [c for row in js["colours"][:-1] for c in row[:3]]
+    assert len(set(flat)) == len(flat)  # no two known conditions share a colour
+    assert js["servo"] == ["revolve (p 1.5)", "position", "position"]
     tab.assert_clean()
 
 
@@ -160,6 +348,9 @@ def test_experiment_page_trials_curve_params_and_gait(tab, service):
     assert page.locator("#experiment-params table.params tbody tr").count() == 18
     summary = page.locator("#experiment-summary").inner_text()
     assert "completed" in summary and e["body"] in summary
+    facts = facts_of(page, "#experiment-summary")
+    assert facts["servo"] == "position"
+    assert facts["controller"] == {"open_loop": "OL", "imc_vanilla": "IMC vanilla"}[e["controller"]]
     gait = page.locator("#experiment-gait figure.media")
     gait.wait_for(timeout=WAIT_MS)
     page.wait_for_function(

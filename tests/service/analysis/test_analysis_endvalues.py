@@ -79,7 +79,7 @@ def test_grouped_comparison_is_paired_over_body_means(grid):
         assert g.result.t_test.df == 3
         diff = a - b
         assert g.result.cohens_d_z.d == pytest.approx(diff.mean() / diff.std(ddof=1))
-        pooled = np.sqrt((a.var(ddof=1) + b.var(ddof=1)) / 2)  # equal n: the plain mean
+        pooled = np.sqrt((a.var(ddof=0) + b.var(ddof=0)) / 2)  # the thesis' grouped d
         assert g.result.cohens_d_pooled.d == pytest.approx((a.mean() - b.mean()) / pooled)
         assert g.result.cohens_d_pooled.d != pytest.approx(g.result.cohens_d_z.d)
         w = sps.wilcoxon(a, b, alternative="two-sided")

@@ -42,7 +42,7 @@ def test_table4_rows(grid):
     van = np.array([body_means[("imc_vanilla", b)] for b in bodies])
     res = sps.ttest_rel(ol, van)
     d_z = (ol - van).mean() / (ol - van).std(ddof=1)
-    d_pooled = (ol.mean() - van.mean()) / np.sqrt((ol.var(ddof=1) + van.var(ddof=1)) / 2)
+    d_pooled = (ol.mean() - van.mean()) / np.sqrt((ol.var(ddof=0) + van.var(ddof=0)) / 2)
     assert "### Grouped comparison over bodies (thesis Table 4)" in md
     assert "|  | OL vs IMC vanilla | OL vs IMC reservoir | IMC vanilla vs IMC reservoir |" in md
     ol_cell = f"OL {fmt_num(ol.mean())} ± {fmt_num(ol.std(ddof=1))}"

@@ -73,7 +73,7 @@ def test_grouped_delta_is_paired_over_body_means(retest_rows):
     assert g.result.t_test.p == pytest.approx(ref.pvalue)
     assert g.result.t_test.df == 2
     assert g.result.cohens_d_z.d == pytest.approx((a - b).mean() / (a - b).std(ddof=1))
-    pooled = np.sqrt((a.var(ddof=1) + b.var(ddof=1)) / 2)
+    pooled = np.sqrt((a.var(ddof=0) + b.var(ddof=0)) / 2)
     assert g.result.cohens_d_pooled.d == pytest.approx((a.mean() - b.mean()) / pooled)
 
 

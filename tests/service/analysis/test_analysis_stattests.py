@@ -263,9 +263,11 @@ def test_with_holm_leaves_not_enough_data_out_of_the_family():
 
 def test_compare_paired_reports_both_d_forms():
     res = compare_paired(P1, P2)
-    pooled = np.sqrt((P1.var(ddof=1) + P2.var(ddof=1)) / 2)
+    pooled = np.sqrt((P1.var(ddof=0) + P2.var(ddof=0)) / 2)  # the thesis' grouped d
     assert res.cohens_d_pooled.d == pytest.approx((P1.mean() - P2.mean()) / pooled, rel=1e-12)
-    assert res.cohens_d_pooled.d == pytest.approx(cohens_d(P1, P2).d)
+    assert res.cohens_d_pooled.d == pytest.approx(cohens_d(P1, P2, ddof=0).d)
+    n = P1.size
+    assert cohens_d(P1, P2, ddof=0).d == pytest.approx(cohens_d(P1, P2).d * np.sqrt(n / (n - 1)))
     assert res.cohens_d_z.d == pytest.approx(paired_d(P1, P2).d)
     assert abs(res.cohens_d_pooled.d - res.cohens_d_z.d) > 0.1
     assert res.wilcoxon.p == pytest.approx(sps.wilcoxon(P1, P2).pvalue)

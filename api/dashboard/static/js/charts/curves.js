@@ -2,7 +2,7 @@
 // (controller, learner), from GET /grids/{id}/curves (service.analysis.CurvesResult).
 
 import { h, note } from "../dom.js";
-import { conditionLabel, controllerColour, learnerDash, severalLearners, translucent } from "../labels.js";
+import { conditionColour, conditionLabel, learnerDash, severalLearners, translucent } from "../labels.js";
 import { draw, plotBox, refit } from "../plot.js";
 
 function bodiesOf(curves) {
@@ -11,9 +11,11 @@ function bodiesOf(curves) {
   return out;
 }
 
-/** The three traces of one curve: band top, band bottom (filled up to the top), mean. */
+/** The three traces of one curve: band top, band bottom (filled up to the top), mean.
+ * Coloured per condition (the controller's colour in the learner's shade) and dashed
+ * per learner, so two learners of one controller are told apart in colour and in print. */
 export function curveTraces(curve, withLearner) {
-  const colour = controllerColour(curve.controller);
+  const colour = conditionColour(curve.controller, curve.learner);
   const name = conditionLabel(curve.controller, curve.learner, withLearner);
   const group = `${curve.controller}/${curve.learner}`;
   const runs = curve.runs || [];

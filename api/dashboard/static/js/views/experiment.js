@@ -4,7 +4,7 @@
 import { api } from "../api.js";
 import { downloadButton } from "../downloads.js";
 import { fill, h, link, note, num, progress, section, stateChip, table, when } from "../dom.js";
-import { controllerLabel } from "../labels.js";
+import { controllerLabel, learnerText, servoText } from "../labels.js";
 import { picture } from "../media.js";
 import { purge, plotBox } from "../plot.js";
 import { poll } from "../poll.js";
@@ -34,7 +34,8 @@ function facts(e) {
     ["grid", e.grid_id === null ? "–" : link(`#/grids/${e.grid_id}`, `#${e.grid_id}`)],
     ["body", link(`#/bodies/${encodeURIComponent(e.body)}`, e.body)],
     ["controller", controllerLabel(e.controller)],
-    ["learner", e.learner],
+    ["learner", learnerText(e.learner)],
+    ["servo", h("span", { class: "servo" }, servoText(e.servo, e.servo_options))],
     ["run", e.run],
     ["seed", e.seed],
     ["trial length", `${e.trial_seconds} s`],
@@ -50,7 +51,7 @@ function facts(e) {
     {},
     h("dl", { class: "facts" }, pairs.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, v)])),
     progress(e.trials_done, e.trials_total),
-    h("details", {}, h("summary", {}, "provenance and options"), h("pre", {}, JSON.stringify({ provenance: e.provenance, learner_options: e.learner_options, controller_options: e.controller_options }, null, 2))),
+    h("details", {}, h("summary", {}, "provenance and options"), h("pre", {}, JSON.stringify({ provenance: e.provenance, learner_options: e.learner_options, controller_options: e.controller_options, servo_options: e.servo_options }, null, 2))),
   );
 }
 

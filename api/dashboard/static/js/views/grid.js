@@ -3,7 +3,7 @@
 
 import { ApiError, api, hasRoute, unwrap } from "../api.js";
 import { fill, h, link, note, num, progress, section, stateBar, stateChip, table, when } from "../dom.js";
-import { controllerLabel } from "../labels.js";
+import { conditionLabel, controllerLabel, learnerText, servoText, severalLearners } from "../labels.js";
 import { purge } from "../plot.js";
 import { poll } from "../poll.js";
 import { renderCurves } from "../charts/curves.js";
@@ -23,7 +23,8 @@ function summary(g) {
     dl([
       ["bodies", g.bodies.map((b) => [link(`#/bodies/${encodeURIComponent(b)}`, b), " "])],
       ["controllers", g.controllers.map(controllerLabel).join(", ")],
-      ["learners", g.learners.join(", ")],
+      ["learners", g.learners.map(learnerText).join(", ")],
+      ["servo", h("span", { class: "servo" }, servoText(g.servo, g.servo_options))],
       ["runs", g.runs],
       ["trials per experiment", g.trials],
       ["trial length", `${g.trial_seconds} s`],
@@ -52,6 +53,45 @@ function experimentsTable(rows) {
       e.reason || "",
     ]),
     { class: "grid-table experiments" },
+  );
+}
+
+/** One retest delta's tables under its heading (`which`: "fitness" or "d_dir"). */
+function deltaBlock(which, heading, analysed, valueName) {
+  return h("div", { class: "retest-delta", dataset: { delta: which } }, h("h3", {}, heading), statsBlock(analysed, valueName));
+}
+
+/** Each retested experiment: fitness and D_dir without and with noise, their Δ and the
+ * relative Δ (Δ / original, "–" where the original is 0), folded. */
+function retestExperiments(exps) {
+  if (!exps || !exps.length) return null;
+  const named = severalLearners(exps);
+  const pick = (o, m) => (o ? o[m] : null);
+  const rows = exps.map((e) => [
+    link(`#/experiments/${e.experiment_id}`, `#${e.experiment_id}`),
+    e.body,
+    conditionLabel(e.controller, e.learner, named),
+    e.replays,
+    ...["fitness", "d_dir"].flatMap((m) => [
+      num(pick(e.original, m)),
+      num(pick(e.noisy, m)),
+      num(pick(e.delta, m)),
+      num(pick(e.relative_delta, m), 3),
+    ]),
+  ]);
+  return h(
+    "details",
+    { class: "retest-experiments" },
+    h("summary", {}, `per experiment (${exps.length}): values without and with noise, Δ and relative Δ`),
+    table(
+      [
+        "experiment", "body", "condition", "repeats",
+        "fitness", "noisy fitness", "Δ fitness", "relative Δ fitness",
+        "D_dir", "noisy D_dir", "Δ D_dir", "relative Δ D_dir",
+      ],
+      rows,
+      { class: "grid-table retest-per-experiment" },
+    ),
   );
 }
 
@@ -260,8 +300,11 @@ export function gridView(root, id) {
       fill(retest.body, named ? retestCaption(r) : null, retestActions(), boxes);
       renderRetest(boxes, result, named ? r.sigma : null);
       retest.body.append(
-        h("h3", {}, "Δ fitness under noise (noisy − original; each experiment's mean over its repeats)"),
-        statsBlock(result, "Δ fitness"),
+        deltaBlock("fitness", "Δ fitness under noise (noisy − original; each experiment's mean over its repeats)", result, "Δ fitness"),
+        result.delta_d_dir
+          ? deltaBlock("d_dir", "Δ D_dir under noise (noisy − original distance in the target direction)", result.delta_d_dir, "Δ D_dir")
+          : null,
+        retestExperiments(result.experiments),
       );
     } catch (err) {
       if (asked !== retestAsked) return;
