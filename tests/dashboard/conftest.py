@@ -102,7 +102,9 @@ def service(tmp_path_factory) -> Iterator[Service]:
         t0 = time.monotonic()
         grids = [
             wait_for(
-                lambda gid=gid: (g := client.get(f"/api/v1/grids/{gid}").json()) and finished(g) and g,
+                lambda gid=gid: (
+                    (g := client.get(f"/api/v1/grids/{gid}").json()) and finished(g) and g
+                ),
                 timeout=GRID_TIMEOUT_S,
                 every=0.5,
             )

@@ -202,18 +202,20 @@ def test_grid_page_curves_stats_and_experiments(tab, service):
     assert "Δ D_dir" in d_dir.locator("h3").first.inner_text()
     groups = d_dir.locator("table.stats-groups tbody tr")
     assert groups.count() == len(rt["delta_d_dir"]["groups"]) == 2
-    assert "mean Δ D_dir" in header_of(page, '#grid-retest .retest-delta[data-delta="d_dir"] table.stats-groups')
+    d_dir_sel = '#grid-retest .retest-delta[data-delta="d_dir"]'
+    assert "mean Δ D_dir" in header_of(page, f"{d_dir_sel} table.stats-groups")
     shown = [float(groups.nth(i).locator("td").nth(3).inner_text()) for i in range(2)]
     assert shown == pytest.approx([x["mean"] for x in rt["delta_d_dir"]["groups"]], rel=1e-3)
     assert d_dir.locator("table.stats-per-body tbody tr").count() == 1
-    assert "p (Holm)" in header_of(page, '#grid-retest .retest-delta[data-delta="d_dir"] table.stats-per-body')
+    assert "p (Holm)" in header_of(page, f"{d_dir_sel} table.stats-per-body")
     assert d_dir.locator("table.stats-grouped").count() == 1
     # each experiment's relative Δ, folded
     per_exp = page.locator("#grid-retest details.retest-experiments")
     per_exp.locator("summary").click()
     rows = per_exp.locator("table.retest-per-experiment tbody tr")
     assert rows.count() == 4
-    rel_col = header_of(page, "#grid-retest table.retest-per-experiment").index("relative Δ fitness")
+    rel_col = header_of(page, "#grid-retest table.retest-per-experiment").index(
+        "relative Δ fitness")
     want = {f"#{e['experiment_id']}": e["relative_delta"]["fitness"] for e in rt["experiments"]}
     for i in range(4):
         row = rows.nth(i).locator("td").all_inner_texts()
@@ -312,7 +314,9 @@ def test_condition_labels_and_colours_match_the_figures(tab, service):
         [controllers, learners],
     )
     assert js["labels"] == [labels.controller_label(c) for c in controllers]
-    assert js["colours"] == [[labels.condition_colour((c, l)) for l in learners] for c in controllers]
+    assert js["colours"] == [
+        [labels.condition_colour((c, lrn)) for lrn in learners] for c in controllers
+    ]
     assert js["named"] == labels.condition_label(("imc_reservoir", "local"), True)
     flat = [c for row in js["colours"][:-1] for c in row[:3]]
     assert len(set(flat)) == len(flat)  # no two known conditions share a colour
