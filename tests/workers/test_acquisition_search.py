@@ -107,3 +107,23 @@ def test_local_search_beats_random_on_a_smooth_bowl() -> None:
 def test_local_search_rejects_bad_options(options: dict, field: str) -> None:
     with pytest.raises(ValueError, match=field):
         make_learner("local", 3, 0, options)
+
+
+@pytest.mark.slow
+def test_real_spider_run_proposals_reach_the_acquisition_maximum() -> None:
+    # A real BO experiment (spider, open loop, 120 trials of 60 s); every second GP-UCB
+    # step is checked against the much longer search (about 3 minutes in all).
+    from workers.experiment import ExperimentContext, run_experiment
+    from workers.spec import ExperimentSpec
+
+    spec = ExperimentSpec(body="spider", controller="open_loop", learner="bo", seed=0,
+                          trials=120)
+    records = list(run_experiment(spec))
+    x = np.array([r.params for r in records])
+    y = np.array([r.fitness for r in records])
+    learner = ExperimentContext(spec).learner
+    rel = []
+    for number in range(learner.options.n_init + 1, spec.trials + 1, 2):
+        mine, best = acquisition_gap(learner, number, x[: number - 1], y[: number - 1])
+        rel.append((best - mine) / abs(best))
+    assert np.mean(np.array(rel) <= 0.005) >= 0.95, sorted(rel)[-5:]
