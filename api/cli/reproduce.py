@@ -40,6 +40,8 @@ def register(subs: argparse._SubParsersAction) -> None:
     p.add_argument("--servo", default="position",
                    help="servo model: position (default) or revolve (the thesis' simulator)")
     p.add_argument("--sigma", type=float, default=0.05, help="retest noise (default 0.05)")
+    p.add_argument("--repeats", type=int, default=5,
+                   help="noise streams per retested trial, 1-50 (default 5)")
     p.add_argument("--retest-all", action="store_true",
                    help="retest all controllers, not only open loop and the better IMC")
     p.add_argument("--name", help="grid name (default: derived from the settings)")
@@ -54,6 +56,8 @@ def grid_request(args: argparse.Namespace) -> dict[str, Any]:
         raise UsageError("--runs, --trials and --trial-seconds must be positive")
     if not 0 <= args.sigma <= 1:
         raise UsageError("--sigma must lie within 0..1")
+    if not 1 <= args.repeats <= 50:
+        raise UsageError("--repeats must lie within 1..50")
     name = args.name or (
         f"reproduce b{len(args.bodies)} c{len(args.controllers)} r{args.runs} "
         f"t{args.trials}x{args.trial_seconds:g}s seed{args.seed}"
@@ -68,7 +72,7 @@ def retest_controllers(stats: dict[str, Any], controllers: list[str], everyone: 
     """Open loop against the better IMC (higher mean end value over bodies), as the thesis."""
     if everyone or "open_loop" not in controllers:
         return list(controllers)
-    imcs = [c for c in controllers if c != "open_loop"]
+    imcs = [c for c in controllers if c.startswith("imc_")]
     if len(imcs) <= 1:
         return list(controllers)
     means: dict[str, list[float]] = {c: [] for c in imcs}
@@ -153,9 +157,10 @@ def _reproduce(args: argparse.Namespace) -> int:
                   "experiments are left out of the analysis")
         stats = client.get(f"{API}/grids/{grid_id}/stats")
         chosen = retest_controllers(stats, args.controllers, args.retest_all)
-        print(f"retest: {', '.join(chosen)} with sigma {args.sigma}")
+        print(f"retest: {', '.join(chosen)} with sigma {args.sigma}, {args.repeats} repeats")
         client.post(f"{API}/grids/{grid_id}/retest", {"sigma": args.sigma,
-                                                       "controllers": chosen})
+                                                       "controllers": chosen,
+                                                       "repeats": args.repeats})
         for name in FIGURES:
             for fmt in ("png", "svg"):
                 data = client.get_bytes(f"{API}/grids/{grid_id}/figures/{name}.{fmt}")

@@ -39,13 +39,24 @@ def test_the_default_grid_is_the_thesis_grid() -> None:
     assert grid["bodies"] == ["spider", "gecko", "snake", "babyA", "babyB", "6677"]
     assert grid["controllers"] == ALL
     assert (grid["runs"], grid["trials"], grid["trial_seconds"]) == (10, 300, 60.0)
+    assert grid["servo"] == "position"
+
+
+def test_the_baselines_are_never_the_better_imc() -> None:
+    stats = {"groups": [{"controller": "p_feedback", "mean": 9.0},
+                        {"controller": "imc_vanilla", "mean": 1.0},
+                        {"controller": "imc_reservoir_residual", "mean": 2.0}]}
+    chosen = retest_controllers(
+        stats, ["open_loop", "p_feedback", "imc_vanilla", "imc_reservoir_residual"], False)
+    assert chosen == ["open_loop", "imc_reservoir_residual"]
 
 
 @pytest.mark.parametrize("field, value", [("runs", 0), ("trials", 0), ("trial_seconds", 0.0),
-                                          ("sigma", 2.0)])
+                                          ("sigma", 2.0), ("repeats", 0), ("repeats", 51)])
 def test_bad_settings_are_refused(field: str, value: float) -> None:
     args = argparse.Namespace(runs=1, trials=1, trial_seconds=1.0, sigma=0.05, seed=0,
-                              bodies=["spider"], controllers=ALL, learners=["bo"], name=None)
+                              bodies=["spider"], controllers=ALL, learners=["bo"], name=None,
+                              repeats=5, servo="position")
     setattr(args, field, value)
     with pytest.raises(UsageError):
         grid_request(args)

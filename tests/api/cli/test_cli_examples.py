@@ -1,0 +1,28 @@
+"""Every grid file in examples/ is a grid the service accepts as it stands."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from api.cli.remote import load_grid_file
+from api.schemas import GridCreate
+from service import grids
+from service.nursery import Nursery
+from tests.service.support import settings_for
+
+EXAMPLES = sorted((Path(__file__).resolve().parents[3] / "examples").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
+def test_example_grid_is_accepted(path: Path, tmp_path: Path) -> None:
+    request = GridCreate(**load_grid_file(str(path)))
+    n = Nursery(settings_for(tmp_path, dispatch=False, max_grid_experiments=1000,
+                             max_grid_trials=10**6))
+    try:
+        _, ids = grids.create_grid(n.db, n.settings, **request.model_dump())
+    finally:
+        n.close()
+    assert len(ids) == (len(request.bodies) * len(request.controllers)
+                        * len(request.learners) * request.runs)
