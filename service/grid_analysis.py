@@ -344,19 +344,25 @@ def retest(
     return retest_analysis(chosen.rows)
 
 
-def figure(db: Database, grid_id: int, name: str, fmt: str = "png") -> bytes:
+def figure(db: Database, grid_id: int, name: str, fmt: str = "png",
+           sigma: float | None = None) -> bytes:
+    """One figure; the retest figure shows one sigma (default the newest)."""
     from service.analysis.figures import FIGURE_NAMES, render_figure
 
     if name not in FIGURE_NAMES:
         raise InvalidInput(("path", "name"), f"figure must be one of {', '.join(FIGURE_NAMES)}")
-    result = {"curves": curves, "end_values": stats, "retest": retest}[name](db, grid_id)
+    if name == "retest":
+        result = retest(db, grid_id, sigma)
+    else:
+        result = {"curves": curves, "end_values": stats}[name](db, grid_id)
     return render_figure(name, result, fmt)
 
 
 def report(db: Database, grid_id: int, fmt: str = "markdown", base_url: str = "",
-           relative_figures: bool = False) -> str:
+           relative_figures: bool = False, sigma: float | None = None) -> str:
     """The grid's report; figures link to the API, or to ``curves.png`` etc. beside the
-    report file (``relative_figures``, what ``nursery reproduce`` writes)."""
+    report file (``relative_figures``, what ``nursery reproduce`` writes). The retest
+    section is the one of ``sigma`` (default the newest)."""
     from service.analysis.report import report_html, report_markdown
 
     with db.session(write=False) as s:
@@ -366,6 +372,9 @@ def report(db: Database, grid_id: int, fmt: str = "markdown", base_url: str = ""
         figs = {n: f"{n}.png" for n in names}
     else:
         figs = {n: f"{base_url}/api/v1/grids/{grid_id}/figures/{n}.png" for n in names}
-    args = (stats(db, grid_id), retest(db, grid_id), figs)
+    chosen = retest_selection(db, grid_id, sigma)
+    if chosen.sigma is not None and not relative_figures:
+        figs["retest"] += f"?sigma={chosen.sigma!r}"
+    args = (stats(db, grid_id), retest(db, grid_id, selection=chosen), figs)
     kw = {"curves": curves(db, grid_id), "title": title}
     return report_html(*args, **kw) if fmt == "html" else report_markdown(*args, **kw)

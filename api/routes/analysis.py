@@ -104,9 +104,11 @@ def get_figure_file(
     name: Literal["curves", "end_values", "retest"],
     ext: Literal["png", "svg"],
     nursery: NurseryDep,
+    sigma: SigmaQuery = None,
 ) -> Response:
-    """The thesis' Figures 9-11 as files: ``curves.png``, ``end_values.svg``, ..."""
-    return get_figure(grid_id, name, nursery, ext)
+    """The thesis' Figures 9-11 as files: ``curves.png``, ``end_values.svg``, ...;
+    ``retest`` shows one sigma (``?sigma=``, default the newest)."""
+    return get_figure(grid_id, name, nursery, ext, sigma)
 
 
 @router.get("/{grid_id}/figures/{name}")
@@ -115,8 +117,9 @@ def get_figure(
     name: Literal["curves", "end_values", "retest"],
     nursery: NurseryDep,
     format: Literal["png", "svg"] = "png",  # noqa: A002
+    sigma: SigmaQuery = None,
 ) -> Response:
-    data = grid_analysis.figure(nursery.db, grid_id, name, format)
+    data = grid_analysis.figure(nursery.db, grid_id, name, format, sigma)
     media = "image/png" if format == "png" else "image/svg+xml"
     return Response(data, media_type=media)
 
@@ -128,12 +131,13 @@ def get_report(
     nursery: NurseryDep,
     format: Literal["markdown", "html"] = "markdown",  # noqa: A002
     figures: Literal["api", "relative"] = "api",
+    sigma: SigmaQuery = None,
 ) -> Response:
     """Markdown or HTML with the thesis' Tables 4 and 5 and the figures (linked to this
     API, or ``figures=relative``: to ``curves.png`` etc. in the report's folder)."""
     base = str(request.base_url).rstrip("/")
     text = grid_analysis.report(nursery.db, grid_id, format, base_url=base,
-                                relative_figures=figures == "relative")
+                                relative_figures=figures == "relative", sigma=sigma)
     if format == "html":
         return HTMLResponse(text)
     return PlainTextResponse(text, media_type="text/markdown")

@@ -411,9 +411,16 @@ def test_retest_shows_one_sigma_newest_by_default(served, finished_grid, replays
         assert r.status_code == 422 and ("query", "sigma") in detail_locs(r), bad
     r = c.get(f"/api/v1/grids/{gid}/retest?sigma=0.1&noise_sigma=0.05")
     assert r.status_code == 422 and ("query", "sigma") in detail_locs(r)
-    # the figure and the report show the newest sigma too, never a mix
+    # the figure and the report show the newest sigma too, never a mix; ?sigma= another
     assert c.get(f"/api/v1/grids/{gid}/figures/retest.png").status_code == 200
-    assert c.get(f"/api/v1/grids/{gid}/report").status_code == 200
+    newest = c.get(f"/api/v1/grids/{gid}/report").text
+    assert "sigma 0.05, 3 repeats" in newest and "sigma 0.1," not in newest
+    other = c.get(f"/api/v1/grids/{gid}/report?sigma=0.1").text
+    assert "sigma 0.1, 2 repeats" in other and "sigma 0.05," not in other
+    assert c.get(f"/api/v1/grids/{gid}/figures/retest.svg?sigma=0.1").status_code == 200
+    r = c.get(f"/api/v1/grids/{gid}/figures/retest.png?sigma=0.2")
+    assert r.status_code == 422 and ("query", "sigma") in detail_locs(r)
+    assert c.get(f"/api/v1/grids/{gid}/report?sigma=0.2").status_code == 422
 
 
 def test_retest_repeats_are_rows_with_their_own_noise(served, finished_grid, replays):
