@@ -175,9 +175,16 @@ def _group_table(groups: Sequence[GroupValues], named: bool) -> list[str]:
     return table(["Body", *(condition_label(c, named) for c in conditions)], rows)
 
 
+WIDE_GROUPED_PAIRS = 3
+"""Up to this many pairs the grouped table has one column per pair, as the thesis'
+Table 4; beyond it one row per pair (15 columns of pairs would not be read)."""
+
+
 def _grouped_table(grouped: Sequence[GroupedComparison], named: bool) -> list[str]:
     if not grouped:
         return ["No pair of conditions to compare.", ""]
+    if len(grouped) > WIDE_GROUPED_PAIRS:
+        return _grouped_rows(grouped, named)
     header = [""] + [
         f"{condition_label(g.a, named)} vs {condition_label(g.b, named)}" for g in grouped
     ]
@@ -196,6 +203,22 @@ def _grouped_table(grouped: Sequence[GroupedComparison], named: bool) -> list[st
         ["Wilcoxon p (Holm)"] + [fmt_holm(g.result.wilcoxon) for g in grouped],
         ["Shapiro-Wilk p (differences)"]
         + [fmt_test_p(g.result.shapiro_differences) for g in grouped],
+    ]
+    return table(header, rows)
+
+
+def _grouped_rows(grouped: Sequence[GroupedComparison], named: bool) -> list[str]:
+    header = ["Comparison (a vs b)", "a: mean ± SD", "b: mean ± SD", "Bodies", "t (df)",
+              "p-value", "p (Holm)", "Cohen's d (pooled SD)", "Cohen's d_z", "Wilcoxon p",
+              "Wilcoxon p (Holm)", "Shapiro-Wilk p (differences)"]
+    rows = [
+        [f"{condition_label(g.a, named)} vs {condition_label(g.b, named)}",
+         fmt_summary(g.result.a), fmt_summary(g.result.b), str(len(g.bodies)),
+         fmt_t(g.result.t_test), fmt_test_p(g.result.t_test), fmt_holm(g.result.t_test),
+         fmt_d(g.result.cohens_d_pooled), fmt_d(g.result.cohens_d_z),
+         fmt_test_p(g.result.wilcoxon), fmt_holm(g.result.wilcoxon),
+         fmt_test_p(g.result.shapiro_differences)]
+        for g in grouped
     ]
     return table(header, rows)
 

@@ -229,3 +229,16 @@ def test_retest_section_names_sigma_repeats_and_d_dir(retest_rows):
     grouped = next(line for line in md.splitlines() if line.startswith("| Grouped |"))
     assert grouped.endswith(f"| {retest.grouped[0].result.cohens_d_pooled.d:.2f} |")
     assert "| Body | Condition | Metric | n | Original | Noisy | Δ | Relative Δ |" in md
+
+
+def test_grouped_table_has_a_row_per_pair_beyond_three_pairs(grid):
+    controllers = ("open_loop", "p_feedback", "imc_vanilla", "imc_vanilla_residual")
+    stats = end_value_stats(grid(controllers=controllers))
+    md = report_markdown(stats, figures=FIGURES)
+    section = md.split("### Grouped comparison over bodies")[1].split("###")[0]
+    rows = [line for line in section.splitlines() if line.startswith("| OL vs ")]
+    assert len(rows) == 3  # OL against each of the three others, one row each
+    first = next(g for g in stats.grouped if g.b[0] == "p_feedback")
+    assert rows[0].startswith("| OL vs P feedback |")
+    assert rows[0].split(" | ")[5] == fmt_p(first.result.t_test.p)
+    assert "| Comparison (a vs b) |" in section
