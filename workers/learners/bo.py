@@ -64,7 +64,7 @@ class BOOptions:
     n_local: int = 8
     shell_radii: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.35)
     shell_points: int = 64
-    n_starts: int = 4
+    n_starts: int = 16
     refine_steps: int = 50
 
     @classmethod
