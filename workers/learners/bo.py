@@ -61,7 +61,7 @@ class BOOptions:
     beta: float = 9.0
     standardize: bool = False
     n_candidates: int = 2048
-    n_local: int = 8
+    n_local: int = 16
     shell_radii: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.35)
     shell_points: int = 64
     n_starts: int = 16
