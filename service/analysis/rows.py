@@ -45,15 +45,11 @@ from typing import Any, TypeAlias
 import numpy as np
 import pandas as pd
 
+from workers.controllers import CONTROLLERS
+
 BODY_ORDER = ("spider", "gecko", "snake", "babya", "babyb", "6677")
-CONTROLLER_ORDER = (
-    "open_loop",
-    "p_feedback",
-    "imc_vanilla",
-    "imc_reservoir",
-    "imc_vanilla_residual",
-    "imc_reservoir_residual",
-)
+CONTROLLER_ORDER = CONTROLLERS
+"""The thesis' order, the baselines first: the controllers' own list."""
 LEARNER_ORDER = ("bo", "random", "local")
 GROUP_COLUMNS = ["body", "controller", "learner"]
 

@@ -54,7 +54,25 @@ class Controller(Protocol):
         """Restore what :meth:`state_arrays` returned."""
 
 
-class OpenLoop:
+class FixedLaw:
+    """A controller that learns nothing: no forward model, no checkpoint state."""
+
+    def observe(self, y_next: np.ndarray, r_next: np.ndarray) -> None:
+        """A fixed law does not learn."""
+
+    def prediction_error(self) -> float | None:
+        """No forward model."""
+        return None
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """No learned state."""
+        return {}
+
+    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        """No learned state."""
+
+
+class OpenLoop(FixedLaw):
     """Open loop: command the CPG's next sample, ``u = phi_ref(t+1) / (0.25 pi)``.
 
     Args:
@@ -72,17 +90,3 @@ class OpenLoop:
     def command(self, y: np.ndarray, r_next: np.ndarray) -> np.ndarray:
         """Return ``r_next[:k]`` (the normalised next reference angle), shape ``(k,)``."""
         return np.clip(r_next[: self.k], -1.0, 1.0)
-
-    def observe(self, y_next: np.ndarray, r_next: np.ndarray) -> None:
-        """Open loop does not learn."""
-
-    def prediction_error(self) -> float | None:
-        """Open loop has no forward model."""
-        return None
-
-    def state_arrays(self) -> dict[str, np.ndarray]:
-        """No learned state."""
-        return {}
-
-    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
-        """No learned state."""

@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from workers.controllers.base import FixedLaw
+
 DEFAULT_GAIN = 1.0
 
 
@@ -23,7 +25,7 @@ def check_gain(gain: object) -> float:
     return float(gain)
 
 
-class ProportionalFeedback:
+class ProportionalFeedback(FixedLaw):
     """``u = clip(r(t+1) + K (r(t) - phi(t)), -1, 1)``; nothing is learned.
 
     ``r(t)`` is the reference passed at the previous step; at a trial's first step,
@@ -54,17 +56,3 @@ class ProportionalFeedback:
             u += self.gain * (self._r_now - y[:k])
         self._r_now = np.array(r_next[:k], dtype=np.float64)
         return np.clip(u, -1.0, 1.0)
-
-    def observe(self, y_next: np.ndarray, r_next: np.ndarray) -> None:
-        """A fixed law does not learn."""
-
-    def prediction_error(self) -> float | None:
-        """No forward model."""
-        return None
-
-    def state_arrays(self) -> dict[str, np.ndarray]:
-        """No learned state."""
-        return {}
-
-    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
-        """No learned state."""
