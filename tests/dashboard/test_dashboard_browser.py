@@ -277,7 +277,6 @@ def test_mixed_grid_tells_learners_apart_and_names_its_servo(tab, service):
     assert "p (Holm)" in header_of(page, "#grid-stats table.stats-per-body")
     groups = page.locator("#grid-stats table.stats-groups tbody tr").all_inner_texts()
     assert [r.split("\t")[1] for r in groups] == ["P feedback (bo)", "P feedback (random)"]
-    page.wait_for_timeout(300)
     tab.shot("grid-mixed")
     section_shot(page, "#grid-curves", "grid-mixed-curves")
 

@@ -1,6 +1,6 @@
 """Adaptive internal model control, fast path (numpy, hand-derived gradients).
 
-Per control step ``t`` (DESIGN.md, "Adaptive internal model control"):
+Per control step ``t`` (docs/imc.md):
 
 1. ``e_fb = y_pred(t) - y(t)`` (zero at the first step of a trial), where ``y_pred(t)``
    is the forward model's prediction made at ``t - 1``.
