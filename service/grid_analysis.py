@@ -35,10 +35,13 @@ def _grid_or_404(s: Any, grid_id: int) -> Any:
     return grid
 
 
-def trial_rows(db: Database, grid_id: int) -> tuple[Any, dict[int, int]]:
+def trial_rows(
+    db: Database, grid_id: int, tracking_error: bool = False
+) -> tuple[Any, dict[int, int]]:
     """``(rows, trials_total)``: a DataFrame with one row per trial of the grid
-    (experiment_id, body, controller, learner, run, number, fitness, tracking_error; the
-    columns ``service.analysis`` takes, tracking_error NaN where a trial has none), and
+    (experiment_id, body, controller, learner, run, number, fitness; the columns
+    ``service.analysis`` takes, and ``tracking_error`` when asked for, NaN where a trial
+    has none: it costs a read of the table, where the rest comes from an index), and
     each experiment's intended number of trials."""
     import pandas as pd
 
@@ -48,17 +51,18 @@ def trial_rows(db: Database, grid_id: int) -> tuple[Any, dict[int, int]]:
             e.id: e
             for e in s.scalars(select(Experiment).where(Experiment.grid_id == grid_id))
         }
-        fit = store.grid_fitness_rows(s, grid_id, tracking_error=True)
-    frame = pd.DataFrame(fit, columns=["experiment_id", "number", "fitness", "tracking_error"])
+        fit = store.grid_fitness_rows(s, grid_id, tracking_error=tracking_error)
+    extra = ["tracking_error"] if tracking_error else []
+    frame = pd.DataFrame(fit, columns=["experiment_id", "number", "fitness", *extra])
     frame = frame[frame["fitness"].notna()]
-    frame["tracking_error"] = pd.to_numeric(frame["tracking_error"], errors="coerce")
+    if tracking_error:
+        frame["tracking_error"] = pd.to_numeric(frame["tracking_error"], errors="coerce")
     meta = pd.DataFrame(
         [(e.id, e.body, e.controller, e.learner, e.run) for e in exps.values()],
         columns=["experiment_id", "body", "controller", "learner", "run"],
     )
     rows = frame.merge(meta, on="experiment_id", how="left")[
-        ["experiment_id", "body", "controller", "learner", "run", "number", "fitness",
-         "tracking_error"]
+        ["experiment_id", "body", "controller", "learner", "run", "number", "fitness", *extra]
     ]
     return rows, {eid: e.trials_total for eid, e in exps.items()}
 
@@ -324,7 +328,7 @@ def curves(db: Database, grid_id: int, kind: str = "best") -> Any:
 def stats(db: Database, grid_id: int, complete_only: bool = False) -> Any:
     from service.analysis import end_value_stats
 
-    rows, totals = trial_rows(db, grid_id)
+    rows, totals = trial_rows(db, grid_id, tracking_error=True)
     return end_value_stats(rows, totals, complete_only=complete_only)
 
 

@@ -57,7 +57,9 @@ def _grid_with_trials(db: Database) -> int:
 
 def test_trial_rows_carry_tracking_error(db):
     gid = _grid_with_trials(db)
-    rows, totals = grid_analysis.trial_rows(db, gid)
+    plain, _ = grid_analysis.trial_rows(db, gid)  # the curves' input: no tracking column
+    assert "tracking_error" not in plain.columns
+    rows, totals = grid_analysis.trial_rows(db, gid, tracking_error=True)
     assert list(rows.columns) == [
         "experiment_id",
         "body",
