@@ -231,7 +231,10 @@ def test_grid_page_curves_stats_and_experiments(tab, service):
     assert "<svg" in open(dl.value.path()).read(2000)
 
     page.click('#grid-curves button[data-kind="best"]')
-    page.wait_for_timeout(500)
+    page.locator('#grid-curves button[data-kind="best"].on').wait_for(timeout=WAIT_MS)
+    page.wait_for_function(  # the best-so-far curves are back before the screenshot
+        "() => !document.querySelector('#grid-curves').textContent.includes('loading')",
+        timeout=WAIT_MS)
     tab.shot("grid")
     tab.assert_clean()
 

@@ -15,6 +15,7 @@ from service.analysis.figures import (
 from service.analysis.labels import condition_colour
 from service.analysis.retest import retest_analysis
 from service.analysis.rows import RetestRow, TrialRow
+from workers.controllers import CONTROLLERS
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -126,15 +127,7 @@ def test_bo_and_random_bars_have_their_own_colours(grid):
 
 
 def test_figures_with_all_new_conditions(grid):
-    controllers = (
-        "open_loop",
-        "p_feedback",
-        "imc_vanilla",
-        "imc_reservoir",
-        "imc_vanilla_residual",
-        "imc_reservoir_residual",
-    )
-    frame = grid(bodies=("spider", "gecko"), controllers=controllers, runs=2, trials=3)
+    frame = grid(bodies=("spider", "gecko"), controllers=CONTROLLERS, runs=2, trials=3)
     assert_png(curves_figure(learning_curves(frame)))
     svg = end_values_figure(end_value_stats(frame), "svg").decode()
     for label in ("P feedback", "IMC vanilla residual", "IMC reservoir residual"):

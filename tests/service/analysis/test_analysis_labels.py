@@ -13,15 +13,8 @@ from service.analysis.labels import (
     noise_text,
 )
 from service.analysis.rows import condition_sort_key
+from workers.controllers import CONTROLLERS
 
-CONTROLLERS = (
-    "open_loop",
-    "p_feedback",
-    "imc_vanilla",
-    "imc_reservoir",
-    "imc_vanilla_residual",
-    "imc_reservoir_residual",
-)
 LEARNERS = ("bo", "random", "local")
 
 
