@@ -12,7 +12,7 @@ State = Literal["queued", "running", "completed", "failed", "cancelled"]
 
 
 class GridCreate(BaseModel):
-    """A grid: one experiment per (body, controller, learner, run)."""
+    """A grid: one experiment per (body, controller, learner, variant, run)."""
 
     model_config = ConfigDict(extra="forbid")
 
@@ -33,11 +33,17 @@ class GridCreate(BaseModel):
                     "P (target - angle), the thesis' simulator)")
     servo_options: dict[str, Any] = Field(
         default_factory=dict, description="position: {kp}; revolve: {p} (default 1.0)")
+    variants: dict[str, dict[str, Any] | None] | list[dict[str, Any]] | None = Field(
+        default=None,
+        description="named option sets compared as conditions: {name: {controller_options, "
+                    "learner_options, servo, servo_options, target_direction}}; options merge "
+                    "over the grid's, seeds are shared (paired)")
 
 
 class GridCreated(BaseModel):
     id: int
     experiment_ids: list[int]
+    warnings: list[str] = Field(default_factory=list)
 
 
 class StateCounts(BaseModel):
@@ -63,11 +69,13 @@ class GridPublic(BaseModel):
     target_direction: float = 0.0
     servo: str = "position"
     servo_options: dict[str, Any] = Field(default_factory=dict)
+    variants: list[dict[str, Any]] = Field(default_factory=list)
     created_at: dt.datetime
     experiments: int
     states: StateCounts
     trials_done: int
     trials_total: int
+    warnings: list[str] = Field(default_factory=list)
     experiment_ids: list[int] | None = None
 
 
@@ -82,6 +90,7 @@ class ExperimentPublic(BaseModel):
     body: str
     controller: str
     learner: str
+    variant: str | None = None
     run: int
     seed: int
     state: State

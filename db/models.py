@@ -126,6 +126,8 @@ class Experiment(Base):
     body_yaml: Mapped[str | None] = mapped_column(Text, nullable=True)
     controller: Mapped[str] = mapped_column(String(40))
     learner: Mapped[str] = mapped_column(String(40), default="bo")
+    #: The grid's named option set this experiment runs under; NULL = the grid has none.
+    variant: Mapped[str | None] = mapped_column(String(40), nullable=True)
     run: Mapped[int] = mapped_column(Integer, default=0)
     seed: Mapped[int] = mapped_column(Integer)
     trials_total: Mapped[int] = mapped_column(Integer)

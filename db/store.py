@@ -104,12 +104,15 @@ def list_experiments(
     *,
     grid_id: int | None = None,
     state: str | None = None,
+    variant: str | None = None,
     offset: int = 0,
     limit: int = 1000,
 ) -> tuple[list[Experiment], int]:
     cond = []
     if grid_id is not None:
         cond.append(Experiment.grid_id == grid_id)
+    if variant is not None:
+        cond.append(Experiment.variant == variant)
     if state is not None:
         cond.append(Experiment.state == state)
     where = and_(True, *cond)

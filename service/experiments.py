@@ -41,6 +41,7 @@ PUBLIC_FIELDS = (
     "body",
     "controller",
     "learner",
+    "variant",
     "run",
     "seed",
     "state",
@@ -89,6 +90,7 @@ def list_experiments(
     *,
     grid_id: int | None = None,
     state: str | None = None,
+    variant: str | None = None,
     offset: int = 0,
     limit: int = 1000,
 ) -> tuple[list[dict[str, Any]], int]:
@@ -96,7 +98,7 @@ def list_experiments(
         if grid_id is not None and store.get_grid(s, grid_id) is None:
             raise NotFound(f"no grid {grid_id}")
         rows, count = store.list_experiments(
-            s, grid_id=grid_id, state=state, offset=offset, limit=limit
+            s, grid_id=grid_id, state=state, variant=variant, offset=offset, limit=limit
         )
         return [public(e) for e in rows], count
 

@@ -1,12 +1,12 @@
-"""Grids: one experiment per (body, controller, learner, run).
+"""Grids: one experiment per (body, controller, learner, variant, run).
 
 Seeds: the experiment of run ``r`` (0-based) on ``body`` gets
 
     seed = int.from_bytes(sha256(f"nursery-grid:{grid_seed}:{body}:{r}").digest()[:4],
                           "big") & 0x7FFFFFFF
 
-The seed depends on the grid seed, the body and the run, *not* on the controller or
-the learner: within a grid, the controllers and learners of one (body, run) share their
+The seed depends on the grid seed, the body and the run, *not* on the controller, the
+learner or the variant: within a grid, the conditions of one (body, run) share their
 random streams (the same 50 Latin-hypercube samples, the same noise), common random
 numbers that make the paired comparisons of the thesis fairer. Runs differ in seed.
 """
@@ -25,6 +25,7 @@ from service import catalog
 from service.errors import InvalidInput, NotFound
 from service.provenance import experiment_provenance
 from service.settings import Settings
+from service.variants import Variant, parse_variants
 
 TRIALS_MAX = 10_000
 TRIAL_SECONDS_MAX = 600.0
@@ -63,6 +64,16 @@ def _spec_error(exc: ValueError) -> InvalidInput:
     return InvalidInput(("body", field), msg)
 
 
+def _variant_error(err: InvalidInput, variant: Variant | None) -> InvalidInput:
+    """A spec error of one variant's experiments, located at that variant."""
+    if variant is None:
+        return err
+    field = err.loc[-1]
+    where = field if field in variant.overrides else None
+    loc = ("body", "variants", variant.name) + ((where,) if where else ())
+    return InvalidInput(loc, f"variant {variant.name!r}: {err.msg}")
+
+
 def _check_names(field: str, values: Sequence[str], known: Sequence[str]) -> None:
     if not values:
         raise InvalidInput(("body", field), "must name at least one")
@@ -94,8 +105,13 @@ def create_grid(
     target_direction: float = 0.0,
     servo: str = "position",
     servo_options: dict[str, Any] | None = None,
+    variants: Any = None,
 ) -> tuple[int, list[int]]:
     """Validates a grid and queues its experiments, all in one transaction.
+
+    ``variants`` (see :mod:`service.variants`) adds a condition axis: one experiment per
+    (body, controller, learner, variant, run), the variant's overrides applied over the
+    grid's options; without it the grid has one unnamed variant.
 
     Returns:
         ``(grid_id, experiment_ids)``.
@@ -117,7 +133,8 @@ def create_grid(
         )
     _check_names("controllers", controllers, catalog.controller_names())
     _check_names("learners", learners, catalog.learner_names())
-    n_exp = len(bodies) * len(controllers) * len(learners) * int(runs)
+    parsed = parse_variants(variants)
+    n_exp = len(bodies) * len(controllers) * len(learners) * max(len(parsed), 1) * int(runs)
     if n_exp > settings.max_grid_experiments:
         raise InvalidInput(
             ("body", "runs"),
@@ -148,8 +165,17 @@ def create_grid(
                 )
             resolved[b] = r
         rows = []
-        hashes: dict[str, str] = {}
-        for b, c, lrn in itertools.product(bodies, controllers, learners):
+        hashes: dict[tuple[str, str], str] = {}
+        base = {
+            "learner_options": learner_options,
+            "controller_options": controller_options,
+            "target_direction": float(target_direction),
+            "servo": servo,
+            "servo_options": servo_options,
+        }
+        conditions: list[Variant | None] = list(parsed) or [None]
+        for b, c, lrn, variant in itertools.product(bodies, controllers, learners, conditions):
+            settings_v = base if variant is None else variant.apply(base)
             spec = {
                 "body": b,
                 "controller": c,
@@ -157,19 +183,16 @@ def create_grid(
                 "seed": derive_seed(seed, b, 0),
                 "trials": int(trials),
                 "trial_seconds": float(trial_seconds),
-                "learner_options": learner_options,
-                "controller_options": controller_options,
-                "target_direction": float(target_direction),
                 "body_yaml": resolved[b].yaml_text,
-                "servo": servo,
-                "servo_options": servo_options,
+                **settings_v,
             }
             try:
                 physics = ExperimentSpec(**spec).validate().physics()
             except (ValueError, TypeError) as exc:
-                raise _spec_error(ValueError(str(exc))) from None
-            if b not in hashes:
-                hashes[b] = mjcf_hash(resolved[b].body, physics)
+                raise _variant_error(_spec_error(ValueError(str(exc))), variant) from None
+            key = (b, repr(physics))
+            if key not in hashes:
+                hashes[key] = mjcf_hash(resolved[b].body, physics)
             for run in range(int(runs)):
                 es = derive_seed(seed, b, run)
                 rows.append(
@@ -178,16 +201,17 @@ def create_grid(
                         "body_yaml": resolved[b].yaml_text,
                         "controller": c,
                         "learner": lrn,
+                        "variant": None if variant is None else variant.name,
                         "run": run,
                         "seed": es,
                         "trials_total": int(trials),
                         "trial_seconds": float(trial_seconds),
-                        "target_direction": float(target_direction),
-                        "learner_options": learner_options,
-                        "controller_options": controller_options,
-                        "servo": servo,
-                        "servo_options": servo_options,
-                        "provenance": experiment_provenance(seed=es, mjcf_sha256=hashes[b]),
+                        "target_direction": float(spec["target_direction"]),
+                        "learner_options": spec["learner_options"],
+                        "controller_options": spec["controller_options"],
+                        "servo": spec["servo"],
+                        "servo_options": spec["servo_options"],
+                        "provenance": experiment_provenance(seed=es, mjcf_sha256=hashes[key]),
                     }
                 )
         grid_spec = {
@@ -203,8 +227,36 @@ def create_grid(
             "servo": servo,
             "servo_options": servo_options,
         }
+        if parsed:
+            grid_spec["variants"] = [v.to_dict() for v in parsed]
         grid = store.create_grid(s, name=name, seed=int(seed), spec=grid_spec, experiments=rows)
         return grid.id, store.grid_experiment_ids(s, grid.id)
+
+
+def budget_warnings(spec: dict[str, Any]) -> list[str]:
+    """What a grid's settings make of its learners that a reader would not guess: a BO
+    or local-search learner whose trials all fall within its initial Latin hypercube
+    never models or steps, so it is the same sampling as every other learner there."""
+    from workers.learners import initial_samples
+
+    variants = [Variant(v["name"], {k: x for k, x in v.items() if k != "name"})
+                for v in spec.get("variants") or []] or [None]
+    trials = int(spec["trials"])
+    out = []
+    for learner in spec.get("learners", []):
+        for variant in variants:
+            options = dict(spec.get("learner_options") or {})
+            if variant is not None:
+                options = variant.apply({"learner_options": options})["learner_options"]
+            n_init = initial_samples(learner, options)
+            if n_init is not None and trials <= n_init:
+                where = "" if variant is None else f" (variant {variant.name!r})"
+                out.append(
+                    f"learner {learner!r}{where}: trials {trials} <= n_init {n_init}, so it "
+                    "never leaves its initial Latin hypercube and samples exactly as random "
+                    "search; set learner_options.n_init below trials"
+                )
+    return out
 
 
 def grid_public(db: Database, grid_id: int) -> dict[str, Any]:
@@ -227,11 +279,13 @@ def _public(s: Any, grid: Any, *, with_ids: bool) -> dict[str, Any]:
         "name": grid.name,
         "seed": grid.seed,
         **grid.spec,
+        "variants": list(grid.spec.get("variants") or []),
         "created_at": grid.created_at,
         "states": summary["states"],
         "experiments": sum(summary["states"].values()),
         "trials_done": summary["trials_done"],
         "trials_total": summary["trials_total"],
+        "warnings": budget_warnings(grid.spec),
     }
     if with_ids:
         d["experiment_ids"] = store.grid_experiment_ids(s, grid.id)

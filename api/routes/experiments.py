@@ -25,11 +25,12 @@ def list_experiments(
     nursery: NurseryDep,
     grid_id: int | None = None,
     state: State | None = None,
+    variant: Annotated[str | None, Query(max_length=40)] = None,
     offset: Annotated[int, Query(ge=0)] = 0,
     limit: Annotated[int, Query(ge=1, le=10_000)] = 1000,
 ) -> ExperimentsPublic:
     data, count = experiments.list_experiments(
-        nursery.db, grid_id=grid_id, state=state, offset=offset, limit=limit
+        nursery.db, grid_id=grid_id, state=state, variant=variant, offset=offset, limit=limit
     )
     return ExperimentsPublic(data=data, count=count)
 

@@ -38,6 +38,13 @@ def validate_learner_options(name: str, options: Mapping[str, Any]) -> None:
     _split(options)
 
 
+def initial_samples(name: str, options: Mapping[str, Any]) -> int | None:
+    """How many Latin-hypercube samples ``name`` draws before it starts to model or to
+    step (``None`` for random search, which never leaves random sampling)."""
+    bo, local = _split(options)
+    return {"bo": bo.n_init, "local": local.n_init}.get(name)
+
+
 def make_learner(name: str, d: int, seed: int, options: Mapping[str, object]) -> Learner:
     """Build a learner by name.
 
@@ -61,4 +68,5 @@ def make_learner(name: str, d: int, seed: int, options: Mapping[str, object]) ->
 
 
 __all__ = ["LEARNERS", "BOLearner", "BOOptions", "Learner", "LocalOptions",
-           "LocalSearchLearner", "RandomLearner", "make_learner", "validate_learner_options"]
+           "LocalSearchLearner", "RandomLearner", "initial_samples", "make_learner",
+           "validate_learner_options"]
