@@ -25,6 +25,7 @@ from typing import Any
 import yaml
 
 from robots.modules import CORE, MODULE_TYPES, ModuleType
+from robots.yamlsafe import RepeatedKey, load_unique_yaml
 
 MAX_HINGES = 64
 """The most hinges a body may have (the controllers' networks grow with k^2)."""
@@ -140,27 +141,6 @@ class Body:
         }
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """A YAML loader that refuses a key given twice (a reused slot), which PyYAML allows."""
-
-
-def _construct_unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode) -> dict:
-    loader.flatten_mapping(node)
-    mapping: dict = {}
-    for key_node, value_node in node.value:
-        key = loader.construct_object(key_node, deep=True)
-        if key in mapping:
-            line = key_node.start_mark.line + 1
-            raise BodyError("file", f"key {key!r} given twice (line {line}): a reused slot")
-        mapping[key] = loader.construct_object(value_node, deep=True)
-    return mapping
-
-
-_UniqueKeyLoader.add_constructor(
-    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_unique_mapping
-)
-
-
 def parse_body_yaml(text: str, default_name: str = "custom") -> Body:
     """Parse and validate a body file's text.
 
@@ -169,9 +149,9 @@ def parse_body_yaml(text: str, default_name: str = "custom") -> Body:
             malformed.
     """
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a safe loader
-    except BodyError:
-        raise
+        data = load_unique_yaml(text)
+    except RepeatedKey as exc:
+        raise BodyError("file", f"{exc}: a reused slot") from None
     except yaml.YAMLError as exc:
         raise BodyError("file", f"malformed YAML: {' '.join(str(exc).split())}") from None
     body = parse_body(data, default_name=default_name)

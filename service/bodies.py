@@ -11,15 +11,18 @@ from typing import Any
 from robots.body import Body, BodyError, builtin_body_names, load_body, parse_body_yaml
 from robots.mjcf import build_mjcf, mjcf_hash
 from robots.sim import Simulation
+from robots.yamlsafe import RepeatedKey, load_unique_yaml
 
 __all__ = [
     "Body",
     "BodyError",
+    "RepeatedKey",
     "body_from",
     "body_mjcf",
     "builtin_body_names",
     "describe_body",
     "list_bodies",
+    "load_unique_yaml",
     "render_body_png",
     "validate_body_text",
 ]

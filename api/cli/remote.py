@@ -20,6 +20,7 @@ import yaml
 from api.cli.client import Client, ClientSettings
 from api.cli.errors import UsageError
 from api.cli.progress import format_seconds
+from service.bodies import RepeatedKey, load_unique_yaml
 
 API = "/api/v1"
 #: The most replays per experiment a retest may ask for (as the service checks).
@@ -119,7 +120,9 @@ def load_grid_file(path: str) -> dict[str, Any]:
     if not file.is_file():
         raise UsageError(f"no such file: {path}")
     try:
-        data = yaml.safe_load(file.read_text())
+        data = load_unique_yaml(file.read_text())
+    except RepeatedKey as exc:
+        raise UsageError(f"{path}: {exc}; name each variant and option once") from None
     except yaml.YAMLError as exc:
         raise UsageError(f"{path}: not YAML or JSON ({' '.join(str(exc).split())})") from None
     if not isinstance(data, dict):
@@ -132,6 +135,8 @@ def _submit(args: argparse.Namespace) -> int:
     client = _client(args)
     created = client.post(f"{API}/grids", grid)
     print(f"grid {created['id']}: {len(created['experiment_ids'])} experiments queued")
+    for warning in created.get("warnings", []):
+        print(f"warning: {warning}", file=sys.stderr)
     if args.wait:
         _watch(client, created["id"], interval=2.0)
     return 0
