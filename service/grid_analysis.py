@@ -39,7 +39,7 @@ def trial_rows(
     db: Database, grid_id: int, tracking_error: bool = False
 ) -> tuple[Any, dict[int, int]]:
     """``(rows, trials_total)``: a DataFrame with one row per trial of the grid
-    (experiment_id, body, controller, learner, run, number, fitness; the columns
+    (experiment_id, body, controller, learner, variant, run, number, fitness; the columns
     ``service.analysis`` takes, and ``tracking_error`` when asked for, NaN where a trial
     has none: it costs a read of the table, where the rest comes from an index), and
     each experiment's intended number of trials."""
@@ -58,11 +58,13 @@ def trial_rows(
     if tracking_error:
         frame["tracking_error"] = pd.to_numeric(frame["tracking_error"], errors="coerce")
     meta = pd.DataFrame(
-        [(e.id, e.body, e.controller, e.learner, e.run) for e in exps.values()],
-        columns=["experiment_id", "body", "controller", "learner", "run"],
+        [(e.id, e.body, e.controller, e.learner, e.variant or "", e.run)
+         for e in exps.values()],
+        columns=["experiment_id", "body", "controller", "learner", "variant", "run"],
     )
     rows = frame.merge(meta, on="experiment_id", how="left")[
-        ["experiment_id", "body", "controller", "learner", "run", "number", "fitness", *extra]
+        ["experiment_id", "body", "controller", "learner", "variant", "run", "number",
+         "fitness", *extra]
     ]
     return rows, {eid: e.trials_total for eid, e in exps.items()}
 
@@ -170,6 +172,7 @@ def retest_selection(
                     "body": e.body,
                     "controller": e.controller,
                     "learner": e.learner,
+                    "variant": e.variant,
                     "run": e.run,
                     "trial_number": r.trial_number,
                     # the sigma as shown and asked for: near stored floats are one sigma

@@ -2,7 +2,7 @@
 
 Shared by the end-value statistics and the retest (delta fitness): the thesis runs the
 same two-level analysis on both. Within a body every pair of conditions
-(controller, learner) is compared with independent tests on the per-experiment values;
+(controller, learner, variant) is compared with independent tests on the per-experiment values;
 across bodies every pair is compared with a paired t-test on the per-body means,
 using the bodies that have both conditions. The per-body tests of one analysis form one
 Holm family, the grouped tests another (each test kind on its own), and the failed
@@ -25,6 +25,8 @@ from .rows import (
     Condition,
     GroupKey,
     body_sort_key,
+    condition_dict,
+    condition_of,
     condition_sort_key,
     group_sort_key,
 )
@@ -44,17 +46,18 @@ ASSUMPTION_ALPHA = 0.05
 
 @dataclass(frozen=True)
 class GroupValues:
-    """The per-experiment values of one (body, controller, learner) group."""
+    """The per-experiment values of one (body, controller, learner, variant) group."""
 
     body: str
     controller: str
     learner: str
+    variant: str | None
     summary: Summary
     experiment_ids: list[Any]
     values: list[float]
 
     def to_dict(self) -> dict[str, Any]:
-        out = {"body": self.body, "controller": self.controller, "learner": self.learner}
+        out = {"body": self.body, **condition_dict(condition_of(self))}
         return {
             **out,
             **self.summary.to_dict(),
@@ -75,8 +78,8 @@ class BodyComparison:
         res = self.result.to_dict()
         return {
             "body": self.body,
-            "a": {"controller": self.a[0], "learner": self.a[1], **res.pop("a")},
-            "b": {"controller": self.b[0], "learner": self.b[1], **res.pop("b")},
+            "a": {**condition_dict(self.a), **res.pop("a")},
+            "b": {**condition_dict(self.b), **res.pop("b")},
             **res,
         }
 
@@ -93,8 +96,8 @@ class GroupedComparison:
     def to_dict(self) -> dict[str, Any]:
         res = self.result.to_dict()
         return {
-            "a": {"controller": self.a[0], "learner": self.a[1], **res.pop("a")},
-            "b": {"controller": self.b[0], "learner": self.b[1], **res.pop("b")},
+            "a": {**condition_dict(self.a), **res.pop("a")},
+            "b": {**condition_dict(self.b), **res.pop("b")},
             "bodies": list(self.bodies),
             **res,
         }
@@ -118,8 +121,8 @@ class AssumptionFailure:
     prefer: str
 
     def to_dict(self) -> dict[str, Any]:
-        def cond(c: Condition | None) -> dict[str, str] | None:
-            return None if c is None else {"controller": c[0], "learner": c[1]}
+        def cond(c: Condition | None) -> dict[str, Any] | None:
+            return None if c is None else condition_dict(c)
 
         return {
             "check": self.check,
@@ -146,7 +149,7 @@ class ConditionAnalysis:
 
 
 def group_values(frame: pd.DataFrame, column: str) -> dict[GroupKey, GroupValues]:
-    """Collect ``column`` per (body, controller, learner), keyed in the thesis' order;
+    """Collect ``column`` per (body, controller, learner, variant), keyed in the thesis' order;
     experiments without a finite value (a retest without D_dir, say) are left out."""
     out: dict[GroupKey, GroupValues] = {}
     values = pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=float)
@@ -157,6 +160,7 @@ def group_values(frame: pd.DataFrame, column: str) -> dict[GroupKey, GroupValues
             body=key[0],
             controller=key[1],
             learner=key[2],
+            variant=key[3] or None,
             summary=summary(values),
             experiment_ids=part["experiment_id"].tolist(),
             values=values.tolist(),

@@ -1,6 +1,6 @@
 """Learning curves (thesis Fig. 9): fitness against trial number, mean and t-band over runs.
 
-Each (body, controller, learner) group gives one curve. At every trial number the
+Each (body, controller, learner, variant) group gives one curve. At every trial number the
 runs that reached it are averaged (so a still-running grid gives curves over what
 exists) and a two-sided t confidence band is drawn: mean +- t_{(1+c)/2, n-1} * sd / sqrt(n).
 Where fewer than two runs reached a trial there is no band: ``lower``/``upper`` are
@@ -23,6 +23,7 @@ from .rows import (
     TrialRows,
     TrialsTotal,
     completeness,
+    group_key_of,
     group_sort_key,
     trial_frame,
 )
@@ -38,6 +39,7 @@ class Curve:
     body: str
     controller: str
     learner: str
+    variant: str | None
     trials: list[int]
     mean: list[float]
     std: list[float | None]
@@ -77,7 +79,7 @@ def learning_curves(
     kind: CurveKind = "best",
     confidence: float = 0.95,
 ) -> CurvesResult:
-    """Mean curve and t confidence band per (body, controller, learner).
+    """Mean curve and t confidence band per (body, controller, learner, variant).
 
     kind="best" averages the best-so-far fitness (cumulative max per experiment),
     kind="raw" the fitness of each trial itself.
@@ -100,13 +102,14 @@ def learning_curves(
     agg = agg.assign(lower=agg["mean"] - half, upper=agg["mean"] + half, enough=enough)
 
     curves = []
-    for key, part in agg.groupby(level=[0, 1, 2], sort=False):
+    for key, part in agg.groupby(level=list(range(len(GROUP_COLUMNS))), sort=False):
         ok = part["enough"].to_numpy()
         curves.append(
             Curve(
                 body=key[0],
                 controller=key[1],
                 learner=key[2],
+                variant=key[3] or None,
                 trials=part.index.get_level_values("number").astype(int).tolist(),
                 mean=part["mean"].astype(float).tolist(),
                 std=_masked(part["std"].to_numpy(), ok),
@@ -117,7 +120,7 @@ def learning_curves(
                 band_complete=bool(ok.all()),
             )
         )
-    curves.sort(key=lambda c: group_sort_key((c.body, c.controller, c.learner)))
+    curves.sort(key=lambda c: group_sort_key(group_key_of(c)))
     return CurvesResult(
         kind=kind, confidence=confidence, partial=comp.partial, completeness=comp, curves=curves
     )

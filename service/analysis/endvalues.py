@@ -52,11 +52,12 @@ def end_values(frame: pd.DataFrame) -> pd.DataFrame:
         body=("body", "first"),
         controller=("controller", "first"),
         learner=("learner", "first"),
+        variant=("variant", "first"),
         run=("run", "first"),
         trials=("number", "max"),
         end=("fitness", "max"),
     )
-    return out.reset_index().sort_values(["body", "controller", "learner", "run"], kind="stable")
+    return out.reset_index().sort_values([*GROUP_COLUMNS, "run"], kind="stable")
 
 
 def end_value_stats(

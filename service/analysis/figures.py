@@ -25,11 +25,11 @@ from .labels import (
     condition_label,
     learner_hatch,
     learner_linestyle,
+    naming,
     noise_text,
-    several_learners,
 )
 from .retest import RetestAnalysis
-from .rows import RETEST_METRICS, body_sort_key, condition_sort_key
+from .rows import RETEST_METRICS, body_sort_key, condition_of, condition_sort_key
 
 FigureFormat = Literal["png", "svg"]
 FIGURE_NAMES = ("curves", "end_values", "retest")
@@ -78,7 +78,7 @@ def curves_figure(curves: CurvesResult, fmt: FigureFormat = "png") -> bytes:
     if not curves.curves:
         return _note_figure(title, "no data", fmt)
     bodies = sorted({c.body for c in curves.curves}, key=body_sort_key)
-    named = several_learners((c.controller, c.learner) for c in curves.curves)
+    named = naming(condition_of(c) for c in curves.curves)
     ncols = min(3, len(bodies))
     nrows = math.ceil(len(bodies) / ncols)
     fig = Figure(figsize=(4.2 * ncols, 3.2 * nrows))
@@ -87,8 +87,9 @@ def curves_figure(curves: CurvesResult, fmt: FigureFormat = "png") -> bytes:
     for c in curves.curves:
         ax = panels[c.body]
         x = np.asarray(c.trials, dtype=float)
-        colour = condition_colour((c.controller, c.learner))
-        label = condition_label((c.controller, c.learner), named)
+        cond = condition_of(c)
+        colour = condition_colour(cond, named.variant_index(cond[2]))
+        label = condition_label(cond, named)
         ax.plot(x, c.mean, color=colour, linestyle=learner_linestyle(c.learner), label=label)
         lo, hi = _floats(c.lower), _floats(c.upper)
         ax.fill_between(x, lo, hi, where=np.isfinite(lo), color=colour, alpha=0.2, lw=0)
@@ -137,8 +138,8 @@ def end_values_figure(stats: EndValueStats, fmt: FigureFormat = "png") -> bytes:
     if not stats.groups:
         return _note_figure(title, "no data", fmt)
     bodies = sorted({g.body for g in stats.groups}, key=body_sort_key)
-    conditions = sorted({(g.controller, g.learner) for g in stats.groups}, key=condition_sort_key)
-    named = several_learners(conditions)
+    conditions = sorted({condition_of(g) for g in stats.groups}, key=condition_sort_key)
+    named = naming(conditions)
     width = 0.8 / len(conditions)
     fig = Figure(figsize=(max(6.0, 1.3 * len(bodies) * max(1, len(conditions)) / 2), 4.2))
     ax = fig.add_subplot()
@@ -148,7 +149,7 @@ def end_values_figure(stats: EndValueStats, fmt: FigureFormat = "png") -> bytes:
         xs, means, errs = [], [], []
         for i, body in enumerate(bodies):
             group = next(
-                (g for g in stats.groups if (g.body, g.controller, g.learner) == (body, *cond)),
+                (g for g in stats.groups if (g.body, *condition_of(g)) == (body, *cond)),
                 None,
             )
             if group is None or group.summary.mean is None:
@@ -166,7 +167,7 @@ def end_values_figure(stats: EndValueStats, fmt: FigureFormat = "png") -> bytes:
                 width=width * 0.95,
                 yerr=errs,
                 capsize=3,
-                color=condition_colour(cond),
+                color=condition_colour(cond, named.variant_index(cond[2])),
                 label=condition_label(cond, named),
                 hatch=learner_hatch(cond[1]),
             )
@@ -218,9 +219,9 @@ def retest_figure(retest: RetestAnalysis, fmt: FigureFormat = "png") -> bytes:
         return _note_figure(title, "no data", fmt)
     bodies = sorted({e.body for e in retest.experiments}, key=body_sort_key)
     conditions = sorted(
-        {(e.controller, e.learner) for e in retest.experiments}, key=condition_sort_key
+        {condition_of(e) for e in retest.experiments}, key=condition_sort_key
     )
-    named = several_learners(conditions)
+    named = naming(conditions)
     fig = Figure(figsize=(max(6.0, 2.2 * len(bodies) * max(1, len(conditions)) / 2), 7.5))
     axes = fig.subplots(len(RETEST_METRICS), len(bodies), squeeze=False)
     for col, body in enumerate(bodies):
@@ -231,11 +232,11 @@ def retest_figure(retest: RetestAnalysis, fmt: FigureFormat = "png") -> bytes:
                 exps = [
                     e
                     for e in retest.experiments
-                    if e.body == body and (e.controller, e.learner) == cond
+                    if e.body == body and condition_of(e) == cond
                 ]
                 if not exps:
                     continue
-                colour = condition_colour(cond)
+                colour = condition_colour(cond, named.variant_index(cond[2]))
                 data += [
                     [e.original[metric] for e in exps if e.original[metric] is not None],
                     [e.noisy[metric] for e in exps if e.noisy[metric] is not None],

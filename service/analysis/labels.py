@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import colorsys
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 
-from .rows import Condition
+from .rows import Condition, variant_sort_key
 
 CONTROLLER_LABELS = {
     "open_loop": "OL",
@@ -38,15 +40,35 @@ def controller_label(controller: str) -> str:
     return CONTROLLER_LABELS.get(controller, controller)
 
 
-def condition_label(condition: Condition, with_learner: bool) -> str:
-    """ "IMC reservoir" or, where several learners are present, "IMC reservoir (bo)"."""
+@dataclass(frozen=True)
+class Naming:
+    """Which parts of a condition a label must name to tell the conditions of one
+    figure or table apart (the controller always; the learner and the variant only
+    where they vary), and the variants in display order (for their hue)."""
+
+    learner: bool = False
+    variant: bool = False
+    variants: tuple[str, ...] = ()
+
+    def variant_index(self, variant: str) -> int:
+        return self.variants.index(variant) if variant in self.variants else 0
+
+
+def naming(conditions: Iterable[Condition]) -> Naming:
+    """The :class:`Naming` of a set of conditions."""
+    conditions = list(conditions)
+    variants = tuple(sorted({c[2] for c in conditions}, key=variant_sort_key))
+    return Naming(learner=len({c[1] for c in conditions}) > 1, variant=len(variants) > 1,
+                  variants=variants)
+
+
+def condition_label(condition: Condition, named: Naming) -> str:
+    """ "IMC reservoir", or with what varies: "IMC reservoir (bo, residual)"."""
     label = controller_label(condition[0])
-    return f"{label} ({condition[1]})" if with_learner else label
-
-
-def several_learners(conditions: Iterable[Condition]) -> bool:
-    """Whether the learner must be named to tell the conditions apart."""
-    return len({c[1] for c in conditions}) > 1
+    parts = [condition[1]] if named.learner else []
+    if named.variant:
+        parts.append(condition[2] or "no variant")
+    return f"{label} ({', '.join(parts)})" if parts else label
 
 
 def controller_colour(controller: str) -> str:
@@ -64,15 +86,35 @@ def _shade(colour: str, amount: float) -> str:
     return "#" + "".join(f"{c:02x}" for c in mixed)
 
 
-def condition_colour(condition: Condition) -> str:
-    """The controller's colour in the learner's shade (BO: the colour itself), so two
-    learners of one controller never share a colour."""
-    controller, learner = condition
+def _hue_shift(colour: str, turns: float) -> str:
+    rgb = [int(colour[i : i + 2], 16) / 255 for i in (1, 3, 5)]
+    h, lightness, sat = colorsys.rgb_to_hls(*rgb)
+    out = colorsys.hls_to_rgb((h + turns) % 1.0, lightness, sat)
+    return "#" + "".join(f"{round(c * 255):02x}" for c in out)
+
+
+#: Hue steps of the variants after the first, in turns of the colour wheel: small
+#: enough that a variant keeps its controller's colour family, alternating in sign.
+VARIANT_HUE_STEPS = (0.0, 0.07, -0.07, 0.14, -0.14, 0.21, -0.21)
+
+
+def condition_colour(condition: Condition | tuple[str, str], variant_index: int = 0) -> str:
+    """The controller's colour in the learner's shade (BO: the colour itself), hue
+    shifted by the variant's place among the shown variants (the first: unshifted),
+    so that no two conditions of a figure share a colour."""
+    controller, learner = condition[0], condition[1]
     if learner in LEARNER_SHADES:
         amount = LEARNER_SHADES[learner]
     else:
         amount = _OTHER_SHADES[sum(map(ord, learner)) % len(_OTHER_SHADES)]
-    return _shade(controller_colour(controller), amount)
+    colour = _shade(controller_colour(controller), amount)
+    step = VARIANT_HUE_STEPS[variant_index % len(VARIANT_HUE_STEPS)]
+    return _hue_shift(colour, step) if step else colour
+
+
+def variant_colours(conditions: Sequence[Condition], named: Naming) -> dict[Condition, str]:
+    """Each condition's colour (see :func:`condition_colour`)."""
+    return {c: condition_colour(c, named.variant_index(c[2])) for c in conditions}
 
 
 def learner_linestyle(learner: str) -> str:

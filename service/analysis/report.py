@@ -28,9 +28,9 @@ from .comparisons import (
 )
 from .curves import CurvesResult
 from .endvalues import EndValueStats
-from .labels import condition_label, noise_text, several_learners
+from .labels import Naming, condition_label, naming, noise_text
 from .retest import RetestAnalysis
-from .rows import Completeness, Condition, body_sort_key, condition_sort_key
+from .rows import Completeness, Condition, body_sort_key, condition_of, condition_sort_key
 from .stattests import (
     EffectSize,
     FTest,
@@ -134,7 +134,7 @@ def _curves_section(curves: CurvesResult, figures: Mapping[str, str]) -> list[st
     lines = ["## Learning curves", ""]
     lines += _partial_note(curves.completeness, "curves")
     _figure(lines, figures, "curves", "Learning curves")
-    named = several_learners((c.controller, c.learner) for c in curves.curves)
+    named = naming(condition_of(c) for c in curves.curves)
     pct = f"{100 * curves.confidence:g}%"
     rows = []
     for c in curves.curves:
@@ -144,7 +144,7 @@ def _curves_section(curves: CurvesResult, figures: Mapping[str, str]) -> list[st
         rows.append(
             [
                 c.body,
-                condition_label((c.controller, c.learner), named),
+                condition_label(condition_of(c), named),
                 c.trials[-1],
                 c.runs[-1],
                 fmt_num(c.mean[-1]),
@@ -158,13 +158,13 @@ def _curves_section(curves: CurvesResult, figures: Mapping[str, str]) -> list[st
 
 
 def _conditions(groups: Sequence[GroupValues]) -> list[Condition]:
-    return sorted({(g.controller, g.learner) for g in groups}, key=condition_sort_key)
+    return sorted({condition_of(g) for g in groups}, key=condition_sort_key)
 
 
-def _group_table(groups: Sequence[GroupValues], named: bool) -> list[str]:
+def _group_table(groups: Sequence[GroupValues], named: Naming) -> list[str]:
     conditions = _conditions(groups)
     bodies = sorted({g.body for g in groups}, key=body_sort_key)
-    index = {(g.body, g.controller, g.learner): g for g in groups}
+    index = {(g.body, *condition_of(g)): g for g in groups}
     rows = []
     for body in bodies:
         row: list[object] = [body]
@@ -180,7 +180,7 @@ WIDE_GROUPED_PAIRS = 3
 Table 4; beyond it one row per pair (15 columns of pairs would not be read)."""
 
 
-def _grouped_table(grouped: Sequence[GroupedComparison], named: bool) -> list[str]:
+def _grouped_table(grouped: Sequence[GroupedComparison], named: Naming) -> list[str]:
     if not grouped:
         return ["No pair of conditions to compare.", ""]
     if len(grouped) > WIDE_GROUPED_PAIRS:
@@ -207,7 +207,7 @@ def _grouped_table(grouped: Sequence[GroupedComparison], named: bool) -> list[st
     return table(header, rows)
 
 
-def _grouped_rows(grouped: Sequence[GroupedComparison], named: bool) -> list[str]:
+def _grouped_rows(grouped: Sequence[GroupedComparison], named: Naming) -> list[str]:
     header = ["Comparison (a vs b)", "a: mean ± SD", "b: mean ± SD", "Bodies", "t (df)",
               "p-value", "p (Holm)", "Cohen's d (pooled SD)", "Cohen's d_z", "Wilcoxon p",
               "Wilcoxon p (Holm)", "Shapiro-Wilk p (differences)"]
@@ -223,7 +223,7 @@ def _grouped_rows(grouped: Sequence[GroupedComparison], named: bool) -> list[str
     return table(header, rows)
 
 
-def _per_body_table(per_body: Sequence[BodyComparison], named: bool) -> list[str]:
+def _per_body_table(per_body: Sequence[BodyComparison], named: Naming) -> list[str]:
     if not per_body:
         return ["No body has two conditions to compare.", ""]
     rows = []
@@ -284,7 +284,7 @@ def _family_note(analysis: ConditionAnalysis) -> list[str]:
     ]
 
 
-def _where(f: AssumptionFailure, named: bool) -> str:
+def _where(f: AssumptionFailure, named: Naming) -> str:
     if f.b is None:
         return f"{f.body}, {condition_label(f.a, named)}"
     pair = f"{condition_label(f.a, named)} vs {condition_label(f.b, named)}"
@@ -299,7 +299,7 @@ ASSUMPTION_NAMES = {
 PREFER_NAMES = {"mann_whitney": "Mann-Whitney U", "wilcoxon": "Wilcoxon signed-rank"}
 
 
-def _assumption_lines(failures: Sequence[AssumptionFailure], named: bool) -> list[str]:
+def _assumption_lines(failures: Sequence[AssumptionFailure], named: Naming) -> list[str]:
     lines = ["#### Assumption checks", ""]
     if not failures:
         return lines + [
@@ -323,7 +323,7 @@ def _assumption_lines(failures: Sequence[AssumptionFailure], named: bool) -> lis
     return lines + table(["Check", "Where", "p-value", "Prefer"], rows)
 
 
-def _tracking_section(tracking: TrackingErrorStats, named: bool) -> list[str]:
+def _tracking_section(tracking: TrackingErrorStats, named: Naming) -> list[str]:
     lines = ["## Tracking error", ""]
     if not tracking.groups:
         return lines + ["No tracking error recorded.", ""]
@@ -335,7 +335,7 @@ def _tracking_section(tracking: TrackingErrorStats, named: bool) -> list[str]:
     rows = [
         [
             g.body,
-            condition_label((g.controller, g.learner), named),
+            condition_label(condition_of(g), named),
             g.experiments,
             fmt_summary(g.all_trials),
             fmt_summary(g.last_trials),
@@ -358,7 +358,7 @@ def _end_values_section(stats: EndValueStats, figures: Mapping[str, str]) -> lis
     if stats.complete_only:
         lines += ["Only the experiments with all their trials are counted.", ""]
     _figure(lines, figures, "end_values", "End values")
-    named = several_learners(_conditions(stats.groups))
+    named = naming(_conditions(stats.groups))
     lines += ["### End value per body and condition (mean ± SD)", ""]
     lines += _group_table(stats.groups, named)
     lines += ["### Grouped comparison over bodies (thesis Table 4)", ""]
@@ -381,11 +381,11 @@ def _end_values_section(stats: EndValueStats, figures: Mapping[str, str]) -> lis
     return lines
 
 
-def _delta_table(analysis: ConditionAnalysis, named: bool) -> list[str]:
+def _delta_table(analysis: ConditionAnalysis, named: Naming) -> list[str]:
     conditions = _conditions(analysis.groups)
     pairs = list(combinations(conditions, 2))
     bodies = sorted({g.body for g in analysis.groups}, key=body_sort_key)
-    index = {(g.body, g.controller, g.learner): g for g in analysis.groups}
+    index = {(g.body, *condition_of(g)): g for g in analysis.groups}
     by_pair = {(c.body, c.a, c.b): c for c in analysis.per_body}
     one_pair = len(pairs) == 1
 
@@ -414,7 +414,7 @@ def _delta_table(analysis: ConditionAnalysis, named: bool) -> list[str]:
         rows.append([body + ("*" if significant else ""), *cells])
     grouped = {(g.a, g.b): g for g in analysis.grouped}
     row: list[object] = ["Grouped"]
-    means = body_means({(g.body, g.controller, g.learner): g for g in analysis.groups})
+    means = body_means({(g.body, *condition_of(g)): g for g in analysis.groups})
     for cond in conditions:
         side = summary(list(means.get(cond, {}).values()))
         row.append(fmt_summary(side))
@@ -429,7 +429,7 @@ def _delta_table(analysis: ConditionAnalysis, named: bool) -> list[str]:
     return table(header, rows)
 
 
-def _delta_lines(analysis: ConditionAnalysis, named: bool, what: str, title: str) -> list[str]:
+def _delta_lines(analysis: ConditionAnalysis, named: Naming, what: str, title: str) -> list[str]:
     lines = [f"### {title}", ""]
     if not analysis.groups:
         return lines + [f"No {what} to compare.", ""]
@@ -460,7 +460,7 @@ def _retest_section(retest: RetestAnalysis, figures: Mapping[str, str]) -> list[
         "a fresh noise stream, are averaged into one value).",
         "",
     ]
-    named = several_learners(_conditions(retest.groups))
+    named = naming(_conditions(retest.groups))
     fitness = ConditionAnalysis(
         retest.groups, retest.per_body, retest.grouped, retest.assumption_failures
     )
@@ -472,7 +472,7 @@ def _retest_section(retest: RetestAnalysis, figures: Mapping[str, str]) -> list[
     rows = [
         [
             m.body,
-            condition_label((m.controller, m.learner), named),
+            condition_label(condition_of(m), named),
             m.metric,
             m.original.n,
             fmt_summary(m.original),

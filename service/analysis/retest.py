@@ -47,6 +47,7 @@ class RetestExperiment:
     body: str
     controller: str
     learner: str
+    variant: str | None
     run: int | None
     replays: int
     original: dict[str, float | None]
@@ -66,6 +67,7 @@ class MetricSummary:
     body: str
     controller: str
     learner: str
+    variant: str | None
     metric: str
     original: Summary
     noisy: Summary
@@ -120,6 +122,7 @@ def retest_analysis(rows: RetestRows) -> RetestAnalysis:
             body=r["body"],
             controller=r["controller"],
             learner=r["learner"],
+            variant=r["variant"] or None,
             run=int(r["run"]) if pd.notna(r["run"]) else None,
             replays=int(r["replays"]),
             original={m: finite_or_none(r[f"original_{m}"]) for m in RETEST_METRICS},
@@ -134,6 +137,7 @@ def retest_analysis(rows: RetestRows) -> RetestAnalysis:
             body=key[0],
             controller=key[1],
             learner=key[2],
+            variant=key[3] or None,
             metric=m,
             original=summary(part[f"original_{m}"]),
             noisy=summary(part[f"noisy_{m}"]),

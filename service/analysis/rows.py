@@ -14,14 +14,15 @@ Trial rows (one per finished trial)::
     controller     str       "open_loop" | "p_feedback" | "imc_vanilla" | "imc_reservoir"
                              | "imc_vanilla_residual" | "imc_reservoir_residual"
     learner        str       "bo" | "random" | "local"
-    run            int       run index within (body, controller, learner)
+    variant        str       optional: the grid's named option set ("" or missing: none)
+    run            int       run index within (body, controller, learner, variant)
     number         int       1-based trial number within the experiment
     fitness        float     fitness of that trial
     tracking_error float     optional: the trial's tracking error (None where not measured)
 
 Retest rows (one per retested experiment: its best trial replayed with noise)::
 
-    experiment_id, body, controller, learner,
+    experiment_id, body, controller, learner, variant (optional, as above),
     original_fitness, original_d_dir, original_d_dev,   floats (D_dir, D_dev may be None)
     noisy_fitness, noisy_d_dir, noisy_d_dev,
     run (optional int), noise_sigma (optional float), repeat (optional int)
@@ -38,6 +39,7 @@ from __future__ import annotations
 
 import dataclasses
 import operator
+import re
 from collections.abc import Hashable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, TypeAlias
@@ -51,7 +53,9 @@ BODY_ORDER = ("spider", "gecko", "snake", "babya", "babyb", "6677")
 CONTROLLER_ORDER = CONTROLLERS
 """The thesis' order, the baselines first: the controllers' own list."""
 LEARNER_ORDER = ("bo", "random", "local")
-GROUP_COLUMNS = ["body", "controller", "learner"]
+VARIANT = "variant"  # optional column of trial and retest rows; "" = the grid has none
+CONDITION_COLUMNS = ["controller", "learner", VARIANT]
+GROUP_COLUMNS = ["body", *CONDITION_COLUMNS]
 
 TRIAL_COLUMNS = ["experiment_id", "body", "controller", "learner", "run", "number", "fitness"]
 TRACKING_ERROR = "tracking_error"  # optional trial column
@@ -78,6 +82,7 @@ class TrialRow:
     number: int
     fitness: float
     tracking_error: float | None = None
+    variant: str = ""
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,17 +102,45 @@ class RetestRow:
     run: int | None = None
     noise_sigma: float | None = None
     repeat: int | None = None
+    variant: str = ""
 
 
 TrialRows: TypeAlias = pd.DataFrame | Iterable[TrialRow | Mapping[str, Any]]
 RetestRows: TypeAlias = pd.DataFrame | Iterable[RetestRow | Mapping[str, Any]]
 TrialsTotal: TypeAlias = Mapping[Hashable, int] | int | None
 
-GroupKey: TypeAlias = tuple[str, str, str]
-"""(body, controller, learner): the unit the curves and statistics aggregate over."""
+GroupKey: TypeAlias = tuple[str, str, str, str]
+"""(body, controller, learner, variant): the unit the curves and statistics aggregate
+over."""
 
-Condition: TypeAlias = tuple[str, str]
-"""(controller, learner): what is compared within a body and, paired, across bodies."""
+Condition: TypeAlias = tuple[str, str, str]
+"""(controller, learner, variant): what is compared within a body and, paired, across
+bodies. The variant is "" in a grid without variants."""
+
+
+def condition_of(item: Any) -> Condition:
+    """The condition of anything with ``controller``, ``learner`` and ``variant``
+    (``None`` or missing: no variant)."""
+    return (item.controller, item.learner, getattr(item, VARIANT, None) or "")
+
+
+def group_key_of(item: Any) -> GroupKey:
+    """The (body, condition) key of a curve, a group or a retested experiment."""
+    return (item.body, *condition_of(item))
+
+
+def condition_dict(condition: Condition) -> dict[str, Any]:
+    """A condition as JSON: the variant is null where the grid has none."""
+    return {"controller": condition[0], "learner": condition[1],
+            VARIANT: condition[2] or None}
+
+
+def with_variant(frame: pd.DataFrame) -> pd.DataFrame:
+    """The frame with a string ``variant`` column ("" where missing or null), so that
+    a grid without variants groups as one unnamed variant."""
+    if VARIANT not in frame.columns:
+        return frame.assign(**{VARIANT: ""})
+    return frame.assign(**{VARIANT: frame[VARIANT].fillna("").astype(str)})
 
 
 def _frame(rows: Any, columns: list[str], kind: str) -> pd.DataFrame:
@@ -144,8 +177,9 @@ def trial_frame(rows: TrialRows) -> pd.DataFrame:
     a duplicated (experiment_id, number) or an experiment whose body, controller,
     learner or run differs between its rows.
     """
-    frame = _frame(rows, TRIAL_COLUMNS, "trial")
-    keep = TRIAL_COLUMNS + ([TRACKING_ERROR] if TRACKING_ERROR in frame.columns else [])
+    frame = with_variant(_frame(rows, TRIAL_COLUMNS, "trial"))
+    keep = TRIAL_COLUMNS + [VARIANT]
+    keep += [TRACKING_ERROR] if TRACKING_ERROR in frame.columns else []
     frame = frame[keep].copy()
     if TRACKING_ERROR in frame.columns:
         tracking = pd.to_numeric(frame[TRACKING_ERROR], errors="coerce").astype(float)
@@ -162,7 +196,8 @@ def trial_frame(rows: TrialRows) -> pd.DataFrame:
         raise ValueError("a trial number appears twice in one experiment")
     per_exp = frame.groupby("experiment_id", sort=False)[[*GROUP_COLUMNS, "run"]].nunique()
     if (per_exp > 1).any(axis=None):
-        raise ValueError("an experiment's rows disagree on body, controller, learner or run")
+        raise ValueError(
+            "an experiment's rows disagree on body, controller, learner, variant or run")
     return frame.sort_values(["experiment_id", "number"], kind="stable").reset_index(drop=True)
 
 
@@ -176,9 +211,9 @@ def retest_frame(rows: RetestRows) -> pd.DataFrame:
     (N_e). ``noise_sigma`` is kept (NaN where not given); rows of several sigmas are
     refused with a ValueError, as averaging over them would mix two experiments.
     """
-    frame = _frame(rows, RETEST_COLUMNS, "retest")
+    frame = with_variant(_frame(rows, RETEST_COLUMNS, "retest"))
     optional = [c for c in ("run", "noise_sigma") if c in frame.columns]
-    frame = frame[RETEST_COLUMNS + optional].copy()
+    frame = frame[RETEST_COLUMNS + [VARIANT] + optional].copy()
     for col in ("run", "noise_sigma"):
         frame[col] = pd.to_numeric(frame[col], errors="coerce") if col in frame else np.nan
     values = [c for c in RETEST_COLUMNS if c.startswith(("original_", "noisy_"))]
@@ -199,7 +234,8 @@ def retest_frame(rows: RetestRows) -> pd.DataFrame:
         )
     per_exp = frame.groupby("experiment_id", sort=False)[[*GROUP_COLUMNS, "run"]].nunique()
     if (per_exp > 1).any(axis=None):
-        raise ValueError("an experiment's retest rows disagree on body, controller, learner or run")
+        raise ValueError("an experiment's retest rows disagree on body, controller, learner, "
+                         "variant or run")
     agg: dict[str, tuple[str, str]] = {c: (c, "first") for c in [*GROUP_COLUMNS, "run"]}
     agg["noise_sigma"] = ("noise_sigma", "first")
     agg |= {c: (c, "mean") for c in values}
@@ -253,11 +289,19 @@ def body_sort_key(body: str) -> tuple[int, str]:
     return (BODY_ORDER.index(plain), "") if plain in BODY_ORDER else (len(BODY_ORDER), body)
 
 
+def variant_sort_key(variant: str) -> tuple[Any, ...]:
+    """No variant first, then by name with numbers in numeric order (g2 before g10)."""
+    parts = re.split(r"(\d+)", variant)
+    return (variant != "", [(0, int(p), "") if p.isdigit() else (1, 0, p) for p in parts])
+
+
 def condition_sort_key(condition: Condition) -> tuple[Any, ...]:
-    """(controller, learner) in the thesis' order: open-loop, IMC vanilla, IMC reservoir."""
-    return (_rank(condition[0], CONTROLLER_ORDER), _rank(condition[1], LEARNER_ORDER))
+    """(controller, learner, variant): controllers and learners in the thesis' order
+    (open-loop, IMC vanilla, IMC reservoir; bo first), variants by name."""
+    return (_rank(condition[0], CONTROLLER_ORDER), _rank(condition[1], LEARNER_ORDER),
+            variant_sort_key(condition[2] if len(condition) > 2 else ""))
 
 
 def group_sort_key(key: GroupKey) -> tuple[Any, ...]:
     """By body, then by condition, both in the thesis' order."""
-    return (body_sort_key(key[0]), condition_sort_key((key[1], key[2])))
+    return (body_sort_key(key[0]), condition_sort_key(tuple(key[1:])))

@@ -1,4 +1,4 @@
-"""Tracking error per (body, controller, learner): how closely a controller follows
+"""Tracking error per (body, controller, learner, variant): how closely a controller follows
 its reference, summarised over experiments.
 
 Each experiment gives two values: the mean tracking error over all its trials and over
@@ -15,7 +15,7 @@ from typing import Any
 import pandas as pd
 
 from .jsonsafe import fields_dict
-from .rows import GROUP_COLUMNS, TRACKING_ERROR, group_sort_key
+from .rows import GROUP_COLUMNS, TRACKING_ERROR, group_key_of, group_sort_key
 from .stattests import Summary, summary
 
 LAST_TRIALS = 10
@@ -28,6 +28,7 @@ class TrackingErrorGroup:
     body: str
     controller: str
     learner: str
+    variant: str | None
     experiments: int
     all_trials: Summary
     last_trials: Summary
@@ -64,6 +65,7 @@ def experiment_tracking(frame: pd.DataFrame, last: int = LAST_TRIALS) -> pd.Data
         body=("body", "first"),
         controller=("controller", "first"),
         learner=("learner", "first"),
+        variant=("variant", "first"),
         all=(TRACKING_ERROR, "mean"),
     )
     out["last"] = tail
@@ -71,7 +73,7 @@ def experiment_tracking(frame: pd.DataFrame, last: int = LAST_TRIALS) -> pd.Data
 
 
 def tracking_error_stats(frame: pd.DataFrame, last: int = LAST_TRIALS) -> TrackingErrorStats:
-    """Tracking error per (body, controller, learner) from a trial frame (see rows)."""
+    """Tracking error per (body, controller, learner, variant) from a trial frame."""
     if last < 1:
         raise ValueError("last must be at least 1")
     per_exp = experiment_tracking(frame, last)
@@ -80,11 +82,12 @@ def tracking_error_stats(frame: pd.DataFrame, last: int = LAST_TRIALS) -> Tracki
             body=key[0],
             controller=key[1],
             learner=key[2],
+            variant=key[3] or None,
             experiments=len(part),
             all_trials=summary(part["all"]),
             last_trials=summary(part["last"]),
         )
         for key, part in per_exp.groupby(GROUP_COLUMNS, sort=False)
     ]
-    groups.sort(key=lambda g: group_sort_key((g.body, g.controller, g.learner)))
+    groups.sort(key=lambda g: group_sort_key(group_key_of(g)))
     return TrackingErrorStats(last_trials=last, groups=groups)

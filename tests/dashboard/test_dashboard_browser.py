@@ -296,32 +296,44 @@ def test_mixed_grid_tells_learners_apart_and_names_its_servo(tab, service):
 
 def test_condition_labels_and_colours_match_the_figures(tab, service):
     """labels.js mirrors service/analysis/labels.py: every controller's label, and one
-    colour per (controller, learner), the same as the figures and the report use."""
+    colour per (controller, learner, variant), the same as the figures and the report
+    use."""
+    from itertools import product
+
     from service.analysis import labels
 
     open_page(tab, service, "#/")
     learners = ["bo", "random", "local", "other"]
     controllers = [*labels.CONTROLLER_LABELS, "some_new_controller"]
+    variants = ["", "thesis", "residual", "g2", "g10"]
+    conditions = [list(c) for c in product(controllers, learners, variants)]
     js = tab.page.evaluate(
-        """async ([controllers, learners]) => {
+        """async ([controllers, conditions]) => {
             const m = await import('/dashboard/static/js/labels.js');
+            const items = conditions.map(([controller, learner, variant]) =>
+                ({controller, learner, variant}));
+            const named = m.naming(items);
             return {
                 labels: controllers.map((c) => m.controllerLabel(c)),
-                colours: controllers.map((c) => learners.map((l) => m.conditionColour(c, l))),
-                named: m.conditionLabel('imc_reservoir', 'local', true),
+                variants: named.variants,
+                colours: items.map((i) => m.conditionColour(i, named)),
+                names: items.map((i) => m.conditionLabel(i, named)),
                 servo: [m.servoText('revolve', {p: 1.5}), m.servoText('position', {}),
                         m.servoText(null, null)],
             };
         }""",
-        [controllers, learners],
+        [controllers, conditions],
     )
+    named = labels.naming(tuple(c) for c in conditions)
     assert js["labels"] == [labels.controller_label(c) for c in controllers]
+    assert js["variants"] == list(named.variants) == ["", "g2", "g10", "residual", "thesis"]
     assert js["colours"] == [
-        [labels.condition_colour((c, lrn)) for lrn in learners] for c in controllers
+        labels.condition_colour(tuple(c), named.variant_index(c[2])) for c in conditions
     ]
-    assert js["named"] == labels.condition_label(("imc_reservoir", "local"), True)
-    flat = [c for row in js["colours"][:-1] for c in row[:3]]
-    assert len(set(flat)) == len(flat)  # no two known conditions share a colour
+    assert js["names"] == [labels.condition_label(tuple(c), named) for c in conditions]
+    known = [col for c, col in zip(conditions, js["colours"], strict=True)
+             if c[0] != "some_new_controller" and c[1] != "other"]
+    assert len(set(known)) == len(known)  # no two known conditions share a colour
     assert js["servo"] == ["revolve (p 1.5)", "position", "position"]
     tab.assert_clean()
 

@@ -143,11 +143,12 @@ def test_two_learners_are_separate_conditions(grid):
         learner="random", experiment_id="r" + frame["experiment_id"], fitness=frame["fitness"] / 2
     )
     res = end_value_stats(pd.concat([frame, other]))
-    assert [(g.controller, g.learner) for g in res.groups] == [
-        ("open_loop", "bo"),
-        ("open_loop", "random"),
+    assert [(g.controller, g.learner, g.variant) for g in res.groups] == [
+        ("open_loop", "bo", None),
+        ("open_loop", "random", None),
     ]
-    assert res.per_body[0].a == ("open_loop", "bo") and res.per_body[0].b == ("open_loop", "random")
+    assert res.per_body[0].a == ("open_loop", "bo", "")
+    assert res.per_body[0].b == ("open_loop", "random", "")
 
 
 def test_empty_input_is_json_safe():
@@ -237,7 +238,7 @@ def test_assumption_failures_name_the_failed_checks():
             "check": "shapiro_wilk",
             "scope": "group",
             "body": "spider",
-            "a": {"controller": "imc_vanilla", "learner": "bo"},
+            "a": {"controller": "imc_vanilla", "learner": "bo", "variant": None},
             "b": None,
             "p": pytest.approx(sps.shapiro(skewed).pvalue),
             "alpha": 0.05,
@@ -247,8 +248,8 @@ def test_assumption_failures_name_the_failed_checks():
             "check": "f_test",
             "scope": "pair",
             "body": "spider",
-            "a": {"controller": "open_loop", "learner": "bo"},
-            "b": {"controller": "imc_vanilla", "learner": "bo"},
+            "a": {"controller": "open_loop", "learner": "bo", "variant": None},
+            "b": {"controller": "imc_vanilla", "learner": "bo", "variant": None},
             "p": pytest.approx(comp.result.f_test.p),
             "alpha": 0.05,
             "prefer": "mann_whitney",
@@ -268,7 +269,7 @@ def test_a_group_failing_shapiro_is_listed_once():
     )
     res = end_value_stats(rows)
     shapiro = [f for f in res.assumption_failures if f.check == "shapiro_wilk"]
-    assert [(f.body, f.a) for f in shapiro] == [("gecko", ("open_loop", "bo"))]
+    assert [(f.body, f.a) for f in shapiro] == [("gecko", ("open_loop", "bo", ""))]
 
 
 def test_no_failures_for_well_behaved_groups():
@@ -286,7 +287,7 @@ def test_grouped_normality_of_differences_is_checked(grid):
     res = end_value_stats(frame)
     grouped = [f for f in res.assumption_failures if f.scope == "grouped"]
     # on this seed the OL - IMC reservoir differences are far from normal (p ~ 0.005)
-    assert [(f.a, f.b) for f in grouped] == [(("open_loop", "bo"), ("imc_reservoir", "bo"))]
+    assert [(f.a, f.b) for f in grouped] == [(("open_loop", "bo", ""), ("imc_reservoir", "bo", ""))]
     by_pair = {(g.a, g.b): g for g in res.grouped}
     assert grouped[0].p == by_pair[grouped[0].a, grouped[0].b].result.shapiro_differences.p
     assert all(f.prefer == "wilcoxon" and f.body is None for f in grouped)

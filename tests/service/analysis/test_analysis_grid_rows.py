@@ -65,6 +65,7 @@ def test_trial_rows_carry_tracking_error(db):
         "body",
         "controller",
         "learner",
+        "variant",
         "run",
         "number",
         "fitness",

@@ -10,6 +10,7 @@ from service.analysis.labels import (
     controller_label,
     learner_hatch,
     learner_linestyle,
+    naming,
     noise_text,
 )
 from service.analysis.rows import condition_sort_key
@@ -37,11 +38,18 @@ def test_conditions_sort_in_the_grids_order():
 
 
 def test_every_condition_has_its_own_label_and_colour():
-    conditions = list(product(CONTROLLERS, LEARNERS))
-    labels = [condition_label(c, True) for c in conditions]
-    colours = [condition_colour(c) for c in conditions]
-    assert len(set(labels)) == len(conditions) == 18
-    assert len(set(colours)) == 18
+    conditions = list(product(CONTROLLERS, LEARNERS, ["", "residual", "beta4"]))
+    named = naming(conditions)
+    assert named.learner and named.variant
+    labels = [condition_label(c, named) for c in conditions]
+    colours = [condition_colour(c, named.variant_index(c[2])) for c in conditions]
+    assert len(set(labels)) == len(conditions) == 54
+    assert len(set(colours)) == 54
+    assert condition_label(("imc_vanilla", "bo", "residual"), named) == \
+        "IMC vanilla (bo, residual)"
+    # what does not vary is not named
+    one = naming([("open_loop", "bo", ""), ("imc_vanilla", "bo", "")])
+    assert condition_label(("imc_vanilla", "bo", ""), one) == "IMC vanilla"
     assert len({controller_label(c) for c in CONTROLLERS}) == 6
     assert controller_label("imc_reservoir_residual") == "IMC reservoir residual"
     assert controller_label("p_feedback") == "P feedback"

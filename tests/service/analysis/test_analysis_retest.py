@@ -232,6 +232,7 @@ def test_relative_deltas_per_experiment_and_group():
         "body",
         "controller",
         "learner",
+        "variant",
         "metric",
         "original",
         "noisy",

@@ -67,6 +67,7 @@ def test_tracking_error_in_the_stats_json():
         "body",
         "controller",
         "learner",
+        "variant",
         "experiments",
         "all_trials",
         "last_trials",
@@ -88,7 +89,7 @@ def test_complete_only_leaves_unfinished_experiments_out_of_tracking_error():
 
 def test_rows_without_tracking_error_stay_valid():
     plain = rows_with_tracking().drop(columns="tracking_error")
-    assert list(trial_frame(plain).columns) == TRIAL_COLUMNS
+    assert list(trial_frame(plain).columns) == [*TRIAL_COLUMNS, "variant"]
     assert end_value_stats(plain).tracking_error.groups == []
     rows = [TrialRow("e1", "spider", "open_loop", "bo", 0, 1, 0.5)]
     assert end_value_stats(rows).tracking_error.groups == []

@@ -46,14 +46,29 @@ export function learnerText(learner) {
   return label === learner ? learner : `${learner} (${label})`;
 }
 
-/** "IMC reservoir" or, where several learners are present, "IMC reservoir (bo)". */
-export function conditionLabel(controller, learner, withLearner) {
-  const label = controllerLabel(controller);
-  return withLearner ? `${label} (${learner})` : label;
+/** Variants in display order: none first, then by name, numbers numerically. */
+export function compareVariants(a, b) {
+  if ((a === "") !== (b === "")) return a === "" ? -1 : 1;
+  return a.localeCompare(b, "en", { numeric: true });
 }
 
-export function severalLearners(items) {
-  return new Set(items.map((c) => c.learner)).size > 1;
+/** Which parts of a condition the labels must name (the learner, the variant: only
+ * where they vary among `items`) and the variants in display order, for their hue. */
+export function naming(items) {
+  const variants = [...new Set(items.map((c) => c.variant || ""))].sort(compareVariants);
+  return {
+    learner: new Set(items.map((c) => c.learner)).size > 1,
+    variant: variants.length > 1,
+    variants,
+  };
+}
+
+/** "IMC reservoir", or with what varies: "IMC reservoir (bo, residual)". */
+export function conditionLabel(item, named) {
+  const label = controllerLabel(item.controller);
+  const parts = named.learner ? [item.learner] : [];
+  if (named.variant) parts.push(item.variant || "no variant");
+  return parts.length ? `${label} (${parts.join(", ")})` : label;
 }
 
 /** The controller's own colour (a spare one when unknown). */
@@ -70,11 +85,65 @@ export function shade(colour, amount) {
   return "#" + mixed.map((c) => c.toString(16).padStart(2, "0")).join("");
 }
 
-/** The colour of a (controller, learner) condition: the controller's colour in the
- * learner's shade (BO: the colour itself), so two learners never share a colour. */
-export function conditionColour(controller, learner) {
+// Hue steps of the variants after the first, in turns of the colour wheel.
+const VARIANT_HUE_STEPS = [0.0, 0.07, -0.07, 0.14, -0.14, 0.21, -0.21];
+
+function rgbToHls(r, g, b) {
+  const max = Math.max(r, g, b);
+  const min = Math.min(r, g, b);
+  const l = (min + max) / 2;
+  if (min === max) return [0, l, 0];
+  const s = l <= 0.5 ? (max - min) / (max + min) : (max - min) / (2 - max - min);
+  const rc = (max - r) / (max - min);
+  const gc = (max - g) / (max - min);
+  const bc = (max - b) / (max - min);
+  let h;
+  if (r === max) h = bc - gc;
+  else if (g === max) h = 2 + rc - bc;
+  else h = 4 + gc - rc;
+  h = (((h / 6) % 1) + 1) % 1;
+  return [h, l, s];
+}
+
+function hueValue(m1, m2, hue) {
+  hue = ((hue % 1) + 1) % 1;
+  if (hue < 1 / 6) return m1 + (m2 - m1) * hue * 6;
+  if (hue < 0.5) return m2;
+  if (hue < 2 / 3) return m1 + (m2 - m1) * (2 / 3 - hue) * 6;
+  return m1;
+}
+
+function hlsToRgb(h, l, s) {
+  if (s === 0) return [l, l, l];
+  const m2 = l <= 0.5 ? l * (1 + s) : l + s - l * s;
+  const m1 = 2 * l - m2;
+  return [hueValue(m1, m2, h + 1 / 3), hueValue(m1, m2, h), hueValue(m1, m2, h - 1 / 3)];
+}
+
+// Python's round(): halves to even, so the colours equal the figures' to the digit.
+function roundHalfEven(x) {
+  const r = Math.round(x);
+  return Math.abs(x % 1) === 0.5 && r % 2 !== 0 ? r - 1 : r;
+}
+
+/** `colour` with its hue turned by `turns` of the colour wheel. */
+export function hueShift(colour, turns) {
+  const n = parseInt(colour.slice(1), 16);
+  const [h, l, s] = rgbToHls(((n >> 16) & 255) / 255, ((n >> 8) & 255) / 255, (n & 255) / 255);
+  const out = hlsToRgb((((h + turns) % 1) + 1) % 1, l, s);
+  return "#" + out.map((c) => roundHalfEven(c * 255).toString(16).padStart(2, "0")).join("");
+}
+
+/** The colour of a condition: the controller's colour in the learner's shade (BO: the
+ * colour itself), hue shifted by the variant's place among `named.variants` (the
+ * first: unshifted), so that no two conditions share a colour. */
+export function conditionColour(item, named) {
+  const learner = item.learner;
   const amount = learner in LEARNER_SHADES ? LEARNER_SHADES[learner] : OTHER_SHADES[codeSum(learner) % OTHER_SHADES.length];
-  return shade(controllerColour(controller), amount);
+  const colour = shade(controllerColour(item.controller), amount);
+  const index = named ? Math.max(named.variants.indexOf(item.variant || ""), 0) : 0;
+  const step = VARIANT_HUE_STEPS[index % VARIANT_HUE_STEPS.length];
+  return step ? hueShift(colour, step) : colour;
 }
 
 export function learnerDash(learner) {

@@ -2,7 +2,7 @@
 // (controller, learner), from GET /grids/{id}/curves (service.analysis.CurvesResult).
 
 import { h, note } from "../dom.js";
-import { conditionColour, conditionLabel, learnerDash, severalLearners, translucent } from "../labels.js";
+import { conditionColour, conditionLabel, learnerDash, naming, translucent } from "../labels.js";
 import { draw, plotBox, refit } from "../plot.js";
 
 function bodiesOf(curves) {
@@ -14,10 +14,10 @@ function bodiesOf(curves) {
 /** The three traces of one curve: band top, band bottom (filled up to the top), mean.
  * Coloured per condition (the controller's colour in the learner's shade) and dashed
  * per learner, so two learners of one controller are told apart in colour and in print. */
-export function curveTraces(curve, withLearner) {
-  const colour = conditionColour(curve.controller, curve.learner);
-  const name = conditionLabel(curve.controller, curve.learner, withLearner);
-  const group = `${curve.controller}/${curve.learner}`;
+export function curveTraces(curve, named) {
+  const colour = conditionColour(curve, named);
+  const name = conditionLabel(curve, named);
+  const group = `${curve.controller}/${curve.learner}/${curve.variant || ""}`;
   const runs = curve.runs || [];
   const band = {
     x: curve.trials,
@@ -48,7 +48,7 @@ export function curveTraces(curve, withLearner) {
       line: { color: colour, width: 2, dash: learnerDash(curve.learner) },
       customdata: runs,
       hovertemplate: `${name}<br>trial %{x}<br>mean %{y:.4g}<br>runs %{customdata}<extra></extra>`,
-      meta: { role: "mean", group, controller: curve.controller, learner: curve.learner },
+      meta: { role: "mean", group, controller: curve.controller, learner: curve.learner, variant: curve.variant || "" },
     },
   ];
 }
@@ -66,7 +66,7 @@ export function renderCurves(container, result) {
     container.replaceChildren(note("no data yet: no trial has finished"));
     return;
   }
-  const withLearner = severalLearners(curves);
+  const named = naming(curves);
   const kind = result.kind === "raw" ? "fitness of each trial" : "best fitness so far";
   const conf = Math.round((result.confidence || 0.95) * 100);
   const bodies = bodiesOf(curves);
@@ -90,7 +90,7 @@ export function renderCurves(container, result) {
   if (added) boxes.forEach(refit);
   bodies.forEach((body, i) => {
     const box = boxes[i];
-    const traces = curves.filter((c) => c.body === body).flatMap((c) => curveTraces(c, withLearner));
+    const traces = curves.filter((c) => c.body === body).flatMap((c) => curveTraces(c, named));
     draw(box, traces, {
       title: { text: `${body}: ${kind}, mean and ${conf}% band` },
       xaxis: trialAxis(curves),

@@ -4,7 +4,7 @@
 // service.analysis.RetestAnalysis).
 
 import { h, note } from "../dom.js";
-import { conditionLabel, severalLearners } from "../labels.js";
+import { conditionLabel, naming } from "../labels.js";
 import { draw, plotBox } from "../plot.js";
 
 const METRICS = [
@@ -21,8 +21,8 @@ export function renderRetest(container, result, sigma = null) {
     container.replaceChildren(note("no retest yet: no best trial has been replayed with noise"));
     return false;
   }
-  const withLearner = severalLearners(exps);
-  const label = (e) => `${e.body} · ${conditionLabel(e.controller, e.learner, withLearner)}`;
+  const named = naming(exps);
+  const label = (e) => `${e.body} · ${conditionLabel(e, named)}`;
   const row = h("div", { class: "plot-row" });
   container.replaceChildren(row);
   // Lay out every box first, then draw: plotly sizes a plot to its box as it draws.

@@ -4,7 +4,7 @@
 // (which say when the rank test is the safer read) and the tracking error per group.
 
 import { h, note, num, pValue, table } from "../dom.js";
-import { conditionLabel, severalLearners } from "../labels.js";
+import { conditionLabel, naming } from "../labels.js";
 
 function ok(test) {
   return test && test.status === "ok";
@@ -29,18 +29,18 @@ function holm(test) {
 
 export function groupsTable(groups, valueName) {
   if (!groups || !groups.length) return note("no data yet");
-  const named = severalLearners(groups);
+  const named = naming(groups);
   return table(
     ["body", "condition", "n", `mean ${valueName}`, "SD"],
-    groups.map((g) => [g.body, conditionLabel(g.controller, g.learner, named), g.n, num(g.mean), num(g.std)]),
+    groups.map((g) => [g.body, conditionLabel(g, named), g.n, num(g.mean), num(g.std)]),
     { class: "grid-table stats-groups" },
   );
 }
 
 export function perBodyTable(rows) {
   if (!rows || !rows.length) return note("no pairs to compare yet (a body needs two conditions)");
-  const named = severalLearners(rows.flatMap((r) => [r.a, r.b]));
-  const cond = (c) => conditionLabel(c.controller, c.learner, named);
+  const named = naming(rows.flatMap((r) => [r.a, r.b]));
+  const cond = (c) => conditionLabel(c, named);
   return table(
     [
       "body", "a", "b", "t", "df", "p", "p (Holm)", "Cohen's d",
@@ -69,8 +69,8 @@ export function perBodyTable(rows) {
 
 export function groupedTable(rows) {
   if (!rows || !rows.length) return note("no grouped comparison yet (needs two conditions)");
-  const named = severalLearners(rows.flatMap((r) => [r.a, r.b]));
-  const cond = (c) => conditionLabel(c.controller, c.learner, named);
+  const named = naming(rows.flatMap((r) => [r.a, r.b]));
+  const cond = (c) => conditionLabel(c, named);
   return table(
     [
       "a", "b", "bodies", "mean a", "mean b", "t", "df", "p", "p (Holm)",
@@ -108,7 +108,7 @@ const PREFER_NAMES = { mann_whitney: "Mann-Whitney U", wilcoxon: "Wilcoxon signe
 export function assumptionsTable(failures, named) {
   if (!failures) return null;
   if (!failures.length) return note("no assumption check failed at p < 0.05");
-  const cond = (c) => conditionLabel(c.controller, c.learner, named);
+  const cond = (c) => conditionLabel(c, named);
   const where = (f) => {
     if (!f.b) return `${f.body}, ${cond(f.a)}`;
     return `${cond(f.a)} vs ${cond(f.b)}${f.body ? ` in ${f.body}` : ""}`;
@@ -133,13 +133,13 @@ export function assumptionsTable(failures, named) {
 /** Tracking error per group: mean ± SD over experiments, all trials and the last ones. */
 export function trackingTable(tracking) {
   if (!tracking || !tracking.groups || !tracking.groups.length) return null;
-  const named = severalLearners(tracking.groups);
+  const named = naming(tracking.groups);
   const last = tracking.last_trials;
   return table(
     ["body", "condition", "experiments", "mean (all trials)", "SD", `mean (last ${last})`, "SD"],
     tracking.groups.map((g) => [
       g.body,
-      conditionLabel(g.controller, g.learner, named),
+      conditionLabel(g, named),
       g.experiments,
       num(g.all_trials.mean),
       num(g.all_trials.std),
@@ -153,7 +153,7 @@ export function trackingTable(tracking) {
 /** Groups, per-body and grouped tables of one analysed value, with headings; the
  * assumption checks and (for the end values) the tracking error after them. */
 export function statsBlock(result, valueName) {
-  const named = severalLearners(result.groups || []);
+  const named = naming(result.groups || []);
   const tracking = trackingTable(result.tracking_error);
   return h(
     "div",

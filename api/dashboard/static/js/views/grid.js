@@ -3,7 +3,7 @@
 
 import { ApiError, api, hasRoute, unwrap } from "../api.js";
 import { fill, h, link, note, num, progress, section, stateBar, stateChip, table, when } from "../dom.js";
-import { conditionLabel, controllerLabel, learnerText, servoText, severalLearners } from "../labels.js";
+import { conditionLabel, controllerLabel, learnerText, naming, servoText } from "../labels.js";
 import { purge } from "../plot.js";
 import { poll } from "../poll.js";
 import { renderCurves } from "../charts/curves.js";
@@ -14,16 +14,32 @@ import { failure } from "./common.js";
 
 const ANALYSIS_EVERY_MS = 10000; // while running; once more when the grid finishes
 
+/** "residual: controller_options {residual: true, lr: 0.001}": what a variant sets. */
+function variantText(v) {
+  const parts = Object.entries(v)
+    .filter(([k]) => k !== "name")
+    .map(([k, x]) => `${k} ${typeof x === "object" ? JSON.stringify(x) : x}`);
+  return `${v.name}: ${parts.length ? parts.join(", ") : "the grid's settings"}`;
+}
+
 function summary(g) {
   const finished = g.states.queued === 0 && g.states.running === 0;
   const dl = (pairs) => h("dl", { class: "facts" }, pairs.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, v)]));
+  const variants = g.variants || [];
+  const warnings = g.warnings || [];
   return h(
     "div",
     { dataset: { finished: finished ? "yes" : "no" } },
+    warnings.length
+      ? h("ul", { class: "warnings" }, warnings.map((w) => h("li", { class: "warning" }, w)))
+      : null,
     dl([
       ["bodies", g.bodies.map((b) => [link(`#/bodies/${encodeURIComponent(b)}`, b), " "])],
       ["controllers", g.controllers.map(controllerLabel).join(", ")],
       ["learners", g.learners.map(learnerText).join(", ")],
+      ...(variants.length
+        ? [["variants", h("ul", { class: "variants" }, variants.map((v) => h("li", {}, variantText(v))))]]
+        : []),
       ["servo", h("span", { class: "servo" }, servoText(g.servo, g.servo_options))],
       ["runs", g.runs],
       ["trials per experiment", g.trials],
@@ -38,13 +54,15 @@ function summary(g) {
 
 function experimentsTable(rows) {
   if (!rows.length) return note("no experiments");
+  const variants = rows.some((e) => e.variant);
   return table(
-    ["id", "body", "controller", "learner", "run", "seed", "state", "trials", "best fitness", "reason"],
+    ["id", "body", "controller", "learner", ...(variants ? ["variant"] : []), "run", "seed", "state", "trials", "best fitness", "reason"],
     rows.map((e) => [
       link(`#/experiments/${e.id}`, `#${e.id}`),
       link(`#/bodies/${encodeURIComponent(e.body)}`, e.body),
       controllerLabel(e.controller),
       e.learner,
+      ...(variants ? [e.variant || ""] : []),
       e.run,
       e.seed,
       stateChip(e.state),
@@ -65,12 +83,12 @@ function deltaBlock(which, heading, analysed, valueName) {
  * relative Δ (Δ / original, "–" where the original is 0), folded. */
 function retestExperiments(exps) {
   if (!exps || !exps.length) return null;
-  const named = severalLearners(exps);
+  const named = naming(exps);
   const pick = (o, m) => (o ? o[m] : null);
   const rows = exps.map((e) => [
     link(`#/experiments/${e.experiment_id}`, `#${e.experiment_id}`),
     e.body,
-    conditionLabel(e.controller, e.learner, named),
+    conditionLabel(e, named),
     e.replays,
     ...["fitness", "d_dir"].flatMap((m) => [
       num(pick(e.original, m)),
