@@ -25,7 +25,7 @@ for _ in $(seq 1 120); do
   sleep 1
 done
 
-echo "== submitting examples/small_grid.yaml"
+echo "== submitting examples/small_grid.yaml (30 trials: 10 Latin-hypercube samples, then 20 BO steps)"
 GRID=$($NURSERY submit examples/small_grid.yaml | tee /dev/stderr | sed -E 's/^grid ([0-9]+):.*/\1/')
 $NURSERY status "$GRID" --watch --interval 5 | tail -n 9
 

@@ -10,7 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from api.cli import bodies, remote, reproduce, run
+from api.cli import bodies, compare, remote, reproduce, run
 from api.cli.errors import CliError, UsageError
 
 
@@ -27,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     bodies.register(subs)
     run.register(subs)
     remote.register(subs)
+    compare.register(subs)
     reproduce.register(subs)
     return parser
 

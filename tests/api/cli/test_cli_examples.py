@@ -21,8 +21,11 @@ def test_example_grid_is_accepted(path: Path, tmp_path: Path) -> None:
     n = Nursery(settings_for(tmp_path, dispatch=False, max_grid_experiments=1000,
                              max_grid_trials=10**6))
     try:
-        _, ids = grids.create_grid(n.db, n.settings, **request.model_dump())
+        gid, ids = grids.create_grid(n.db, n.settings, **request.model_dump())
+        warnings = grids.grid_public(n.db, gid)["warnings"]
     finally:
         n.close()
     assert len(ids) == (len(request.bodies) * len(request.controllers)
-                        * len(request.learners) * request.runs)
+                        * len(request.learners) * max(len(request.variants or ()), 1)
+                        * request.runs)
+    assert warnings == []  # every example's BO leaves its Latin hypercube
