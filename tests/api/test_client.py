@@ -46,7 +46,6 @@ def service(tmp_path_factory: pytest.TempPathFactory):
     ensure_ray()
     app = create_app(settings_for(tmp_path_factory.mktemp("client-service")))
     with ServerThread(app) as server:
-        server.routes = set(app.openapi()["paths"])  # endpoints that other work adds
         yield server
 
 
@@ -70,11 +69,6 @@ def finished(nursery) -> dict:
     grid = nursery.wait(created["id"], progress=False, interval=0.2, timeout=300)
     assert grid["states"]["completed"] == 2
     return grid
-
-
-def needs_route(service, path: str) -> None:
-    if path not in service.routes:
-        pytest.skip(f"{path} is not served yet")
 
 
 def test_wait_returns_the_ended_grid_and_draws_one_line(nursery, finished, capsys) -> None:
@@ -208,7 +202,6 @@ def test_token_from_the_environment_and_auth_errors(tmp_path: Path, monkeypatch)
 
 
 def test_trials_equal_the_csv_export(service, nursery, finished) -> None:
-    needs_route(service, "/api/v1/grids/{grid_id}/trials")
     frame = nursery.trials(finished["id"])
     csv = httpx.get(f"{service.url}/api/v1/grids/{finished['id']}/trials",
                     params={"format": "csv"}).text
@@ -230,7 +223,6 @@ def second(nursery) -> dict:
 
 
 def test_trials_of_several_grids(service, nursery, finished, second) -> None:
-    needs_route(service, "/api/v1/compare/trials")
     frame = nursery.trials([second["id"], finished["id"]])
     assert len(frame) == 6 + 4
     assert list(dict.fromkeys(frame["grid_id"])) == [second["id"], finished["id"]]
@@ -240,7 +232,6 @@ def test_trials_of_several_grids(service, nursery, finished, second) -> None:
 
 
 def test_compare(service, nursery, finished, second) -> None:
-    needs_route(service, "/api/v1/compare")
     ids = [finished["id"], second["id"]]
     with pytest.raises(InvalidRequest):  # 3 trials against 2
         nursery.compare(ids)
@@ -252,7 +243,6 @@ def test_compare(service, nursery, finished, second) -> None:
 
 def test_the_example_script_plots_the_trials(service, finished, tmp_path: Path,
                                              monkeypatch, capsys) -> None:
-    needs_route(service, "/api/v1/grids/{grid_id}/trials")
     out = tmp_path / "curves.png"
     monkeypatch.setattr(sys, "argv", ["client_curves.py", str(finished["id"]),
                                       "--url", service.url, "--out", str(out)])
