@@ -147,12 +147,13 @@ def create_app(settings: Settings | None = None, *, nursery: Nursery | None = No
     )
     app.state.nursery = nursery if nursery is not None else Nursery(settings)
 
-    from api.routes import bodies, experiments, grids, health
+    from api.routes import bodies, experiments, exports, grids, health
 
     api = APIRouter(prefix=API_PREFIX)
     api.include_router(grids.router)
     api.include_router(experiments.router)
     api.include_router(bodies.router)
+    api.include_router(exports.router)
     analysis = _analysis_router()
     if analysis is not None:
         api.include_router(analysis)

@@ -112,6 +112,8 @@ class ExperimentPublic(BaseModel):
     created_at: dt.datetime
     started_at: dt.datetime | None
     finished_at: dt.datetime | None
+    #: Names of the trials' parameters in their flat order (only on a single experiment).
+    parameter_names: list[str] = []
 
 
 class ExperimentsPublic(BaseModel):

@@ -12,7 +12,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from sqlalchemy import and_, bindparam, delete, func, select, update
+from sqlalchemy import String, and_, bindparam, cast, delete, func, select, update
 from sqlalchemy.orm import Session
 
 from db.models import (
@@ -503,6 +503,109 @@ def grid_best_so_far(session: Session, grid_id: int) -> dict[int, list[float | N
         best[eid] = cur
         curves.setdefault(eid, []).append(cur)
     return curves
+
+
+# ------------------------------------------------------------------ trial exports
+
+#: The experiment columns a tidy export repeats on each trial row, and what it needs to
+#: name the parameters (``body_yaml``).
+EXPORT_EXPERIMENT_COLUMNS = (
+    "id",
+    "grid_id",
+    "body",
+    "body_yaml",
+    "controller",
+    "learner",
+    "variant",
+    "run",
+    "seed",
+    "servo",
+)
+
+
+def existing_grid_ids(session: Session, grid_ids: Iterable[int]) -> set[int]:
+    """Which of ``grid_ids`` are stored."""
+    ids = list(grid_ids)
+    if not ids:
+        return set()
+    return set(session.scalars(select(Grid.id).where(Grid.id.in_(ids))))
+
+
+def export_experiments(session: Session, grid_id: int) -> list[tuple[Any, ...]]:
+    """The experiments of a grid by id, as tuples of :data:`EXPORT_EXPERIMENT_COLUMNS`
+    (no checkpoints or provenance are read)."""
+    cols = [getattr(Experiment, k) for k in EXPORT_EXPERIMENT_COLUMNS]
+    q = select(*cols).where(Experiment.grid_id == grid_id).order_by(Experiment.id)
+    return [tuple(r) for r in session.execute(q)]
+
+
+def _grid_trials(grid_ids: Sequence[int]) -> Any:
+    return Trial.experiment_id.in_(select(Experiment.id).where(Experiment.grid_id.in_(grid_ids)))
+
+
+def grid_trial_counts(session: Session, grid_ids: Sequence[int]) -> dict[int, int]:
+    """``{experiment_id: stored trials}`` over the experiments of the grids (those with
+    at least one trial; served from the trials' primary key)."""
+    q = (
+        select(Trial.experiment_id, func.count())
+        .where(_grid_trials(list(grid_ids)))
+        .group_by(Trial.experiment_id)
+    )
+    return {int(e): int(n) for e, n in session.execute(q)}
+
+
+def grid_trial_extras(
+    session: Session, grid_ids: Sequence[int], *, chunk: int = 1000
+) -> Iterable[dict[str, Any]]:
+    """The non-empty ``extra`` mappings of the grids' trials, read in chunks of
+    ``chunk`` rows (trials without extra fields, stored as SQL or JSON null, are
+    skipped by the query)."""
+    q = (
+        select(Trial.extra)
+        .where(
+            _grid_trials(list(grid_ids)),
+            Trial.extra.is_not(None),
+            cast(Trial.extra, String) != "null",
+        )
+        .execution_options(yield_per=chunk)
+    )
+    for extra in session.scalars(q):
+        if extra:
+            yield extra
+
+
+def trial_export_page(
+    session: Session,
+    experiment_id: int,
+    *,
+    after: int = 0,
+    offset: int = 0,
+    limit: int = 5000,
+) -> list[tuple[Any, ...]]:
+    """One keyset page of an experiment's trials: those numbered above ``after`` (then
+    skipping ``offset`` of them), in number order, at most ``limit``. Each row is
+    ``(number, params blob, *TRIAL_METRICS, extra)``; the primary key serves it."""
+    cols = [Trial.number, Trial.params, *(getattr(Trial, k) for k in TRIAL_METRICS), Trial.extra]
+    q = (
+        select(*cols)
+        .where(Trial.experiment_id == experiment_id, Trial.number > after)
+        .order_by(Trial.number)
+        .limit(limit)
+    )
+    if offset:
+        q = q.offset(offset)
+    return [tuple(r) for r in session.execute(q)]
+
+
+def first_trial_params(session: Session, experiment_id: int) -> list[float] | None:
+    """The parameters of an experiment's first stored trial (None without trials)."""
+    blob = session.scalars(
+        select(Trial.params)
+        .where(Trial.experiment_id == experiment_id)
+        .order_by(Trial.number)
+        .limit(1)
+    ).first()
+    return None if blob is None else unpack_params(blob)
 
 
 # -------------------------------------------------------------------------- bodies

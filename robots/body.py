@@ -122,6 +122,22 @@ class Body:
         return self.hinge_count + len(self.neighbour_pairs)
 
     @property
+    def parameter_names(self) -> list[str]:
+        """Names of the ``weight_count`` learned parameters, in their flat order.
+
+        The flat order is the controllers' (``workers.cpg.system_matrix``): first one
+        oscillator weight per hinge in :attr:`hinges` order, named
+        ``w_osc[<hinge path>]``, then one coupling weight per pair of
+        :attr:`neighbour_pairs` in that order, named ``w_pair[<path a>|<path b>]``
+        (``a < b``), e.g. ``w_osc[core.front]`` and ``w_pair[core.front|core.left]``.
+        Entry ``i`` names parameter ``i`` of every trial of this body.
+        """
+        hinges = self.hinges
+        names = [f"w_osc[{h.path}]" for h in hinges]
+        names += [f"w_pair[{hinges[a].path}|{hinges[b].path}]" for a, b in self.neighbour_pairs]
+        return names
+
+    @property
     def mass(self) -> float:
         return sum(m.type.mass for m in self.modules)
 

@@ -33,6 +33,7 @@ from db import (
 )
 from db.models import utcnow
 from service.errors import Conflict, InvalidInput, NotFound, RenderUnavailable
+from service.exports import parameter_names
 from service.grids import TRIALS_MAX
 
 PUBLIC_FIELDS = (
@@ -81,8 +82,13 @@ def _get(s: Any, experiment_id: int) -> Experiment:
 
 
 def get_experiment(db: Database, experiment_id: int) -> dict[str, Any]:
+    """An experiment's public fields and its ``parameter_names`` (the names of its
+    trials' parameters, in their flat order; see ``robots.body.Body.parameter_names``)."""
     with db.session(write=False) as s:
-        return public(_get(s, experiment_id))
+        exp = _get(s, experiment_id)
+        out = public(exp)
+        out["parameter_names"] = parameter_names(exp.body, exp.body_yaml)
+        return out
 
 
 def list_experiments(

@@ -1,12 +1,13 @@
 """The CLI commands that talk to a running service over REST.
 
-``serve`` starts one; ``submit``, ``status``, ``experiments``, ``trials``, ``cancel``,
-``resume``, ``extend``, ``curves``, ``stats``, ``retest`` and ``report`` use it.
+``serve`` starts one; ``submit``, ``status``, ``experiments``, ``trials``, ``export``,
+``cancel``, ``resume``, ``extend``, ``curves``, ``stats``, ``retest`` and ``report`` use it.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import datetime as dt
 import json
 import math
@@ -15,10 +16,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+import httpx
 import yaml
 
 from api.cli.client import Client, ClientSettings
-from api.cli.errors import UsageError
+from api.cli.errors import CliError, UsageError
 from api.cli.progress import format_seconds
 from service.bodies import RepeatedKey, load_unique_yaml
 
@@ -26,6 +28,12 @@ API = "/api/v1"
 #: The most replays per experiment a retest may ask for (as the service checks).
 MAX_REPEATS = 50
 STATES = ("queued", "running", "completed", "failed", "cancelled")
+#: ``nursery export``: the format a file's suffix stands for.
+EXPORT_SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet", ".json": "json"}
+#: The most grids one export may cover (as the service checks).
+MAX_EXPORT_GRIDS = 20
+#: Rows per JSON page an export asks for (the service's largest page).
+EXPORT_PAGE = 10_000
 
 
 def register(subs: argparse._SubParsersAction) -> None:
@@ -53,13 +61,21 @@ def register(subs: argparse._SubParsersAction) -> None:
     p = client_parser("experiments", "list experiments")
     p.add_argument("--grid", type=int)
     p.add_argument("--state", choices=STATES)
-    p.add_argument("-f", "--format", choices=["table", "json"], default="table")
+    p.add_argument("-f", "--format", choices=["table", "json", "csv"], default="table")
     p.set_defaults(handler=_experiments)
 
     p = client_parser("trials", "the trials of one experiment")
     p.add_argument("experiment", type=int)
     p.add_argument("-f", "--format", choices=["table", "json", "csv"], default="table")
     p.set_defaults(handler=_trials)
+
+    p = client_parser("export", "every trial of one or more grids as one table, one row a trial")
+    p.add_argument("grids", nargs="+", type=int, metavar="GRID")
+    p.add_argument("-o", "--out", required=True, metavar="FILE",
+                   help="where to write it: FILE.csv, FILE.parquet or FILE.json")
+    p.add_argument("-f", "--format", choices=["csv", "parquet", "json"],
+                   help="the format (default: from FILE's suffix)")
+    p.set_defaults(handler=_export)
 
     for action in ("cancel", "resume"):
         p = client_parser(action, f"{action} an experiment")
@@ -221,7 +237,35 @@ def _status(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Columns of ``experiments -f csv`` when the listing is empty (else the listing's own).
+EXPERIMENT_CSV_COLUMNS = ("id", "grid_id", "body", "controller", "learner", "variant", "run",
+                          "seed", "state", "trials_done", "trials_total", "best_fitness")
+
+
+def _experiments_csv(client: Client, grid: int | None, state: str | None) -> None:
+    """Every listed experiment (all pages) as CSV, one column per field of the listing;
+    options and provenance as JSON text."""
+    rows: list[dict[str, Any]] = []
+    while True:
+        page = client.get(f"{API}/experiments", grid_id=grid, state=state, offset=len(rows),
+                          limit=EXPORT_PAGE)
+        rows += page["data"]
+        if not page["data"] or len(rows) >= page["count"]:
+            break
+    # parameter_names is only filled in on a single experiment: not a listing field
+    columns = [k for k in rows[0] if k != "parameter_names"] if rows else EXPERIMENT_CSV_COLUMNS
+    writer = csv.writer(sys.stdout, lineterminator="\n")
+    writer.writerow(columns)
+    for e in rows:
+        writer.writerow(
+            [json.dumps(v) if isinstance(v, dict | list) else v for v in map(e.get, columns)]
+        )
+
+
 def _experiments(args: argparse.Namespace) -> int:
+    if args.format == "csv":
+        _experiments_csv(_client(args), args.grid, args.state)
+        return 0
     rows = _client(args).get(f"{API}/experiments", grid_id=args.grid, state=args.state)
     if args.format == "json":
         print(json.dumps(rows["data"], indent=2))
@@ -250,6 +294,89 @@ def _trials(args: argparse.Namespace) -> int:
         track_text = "-" if track is None else f"{track:.3f}"
         print(f"{r['number']:>5} {r['fitness']:>10.4f} {r['d_dir']:>8.3f} {r['d_dev']:>8.3f} "
               f"{track_text:>7} {best:>10.4f}")
+    return 0
+
+
+def _export_format(args: argparse.Namespace) -> str:
+    if args.format:
+        return args.format
+    fmt = EXPORT_SUFFIXES.get(Path(args.out).suffix.lower())
+    if fmt is None:
+        raise UsageError(f"cannot tell the format of {args.out!r} from its suffix: name it "
+                         "FILE.csv, FILE.parquet or FILE.json, or give -f csv|parquet|json")
+    return fmt
+
+
+def _download(client: Client, path: str, params: dict[str, Any], dest: Path) -> None:
+    """Writes a streamed GET's body to ``dest``, chunk by chunk as it arrives."""
+    try:
+        with client.http.stream("GET", path, params=params) as response:
+            if response.status_code >= 400:
+                response.read()
+                raise CliError(f"HTTP {response.status_code}: {response.text.strip()[:200]}")
+            with dest.open("wb") as f:
+                for chunk in response.iter_bytes():
+                    f.write(chunk)
+    except httpx.HTTPError as exc:
+        raise CliError(f"export from {client.url} broke off: {exc}") from None
+
+
+def _write_json_pages(client: Client, path: str, params: dict[str, Any], dest: Path) -> int:
+    """Every JSON page of an export into one document ``{"columns", "data", "count"}``,
+    written page by page; returns the rows written."""
+    rows = 0
+    with dest.open("w") as f:
+        while True:
+            page = client.get(path, **params, format="json", offset=rows, limit=EXPORT_PAGE)
+            if rows == 0:
+                f.write('{"columns": ' + json.dumps(page["columns"]) + ', "data": [')
+            for row in page["data"]:
+                f.write((",\n" if rows else "\n") + json.dumps(row, allow_nan=False))
+                rows += 1
+            if len(page["data"]) < EXPORT_PAGE:
+                break
+        f.write(f'\n], "count": {rows}}}\n')
+    return rows
+
+
+def _count_rows(dest: Path, fmt: str) -> int:
+    if fmt == "parquet":
+        import pyarrow.parquet as pq
+
+        return int(pq.ParquetFile(dest).metadata.num_rows)
+    with dest.open(newline="") as f:
+        return max(sum(1 for _ in csv.reader(f)) - 1, 0)  # less the header
+
+
+def _export(args: argparse.Namespace) -> int:
+    fmt = _export_format(args)
+    ids = list(args.grids)
+    twice = next((g for i, g in enumerate(ids) if g in ids[:i]), None)
+    if twice is not None:
+        raise UsageError(f"grid {twice} is given twice")
+    if len(ids) > MAX_EXPORT_GRIDS:
+        raise UsageError(f"{len(ids)} grids; at most {MAX_EXPORT_GRIDS} at once")
+    if len(ids) == 1:
+        path, params = f"{API}/grids/{ids[0]}/trials", {}
+    else:
+        path, params = f"{API}/compare/trials", {"grids": ",".join(map(str, ids))}
+    out = Path(args.out)
+    if not out.parent.is_dir():
+        raise UsageError(f"no such folder: {out.parent}")
+    client = _client(args)
+    part = out.with_name(out.name + ".part")  # the file appears only when complete
+    try:
+        if fmt == "json":
+            rows = _write_json_pages(client, path, params, part)
+        else:
+            # One row of JSON first: a missing grid is the service's one-line error.
+            client.get(path, **params, format="json", limit=1)
+            _download(client, path, {**params, "format": fmt}, part)
+            rows = _count_rows(part, fmt)
+        part.replace(out)
+    finally:
+        part.unlink(missing_ok=True)
+    print(f"wrote {rows} rows to {args.out}")
     return 0
 
 
