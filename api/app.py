@@ -147,13 +147,14 @@ def create_app(settings: Settings | None = None, *, nursery: Nursery | None = No
     )
     app.state.nursery = nursery if nursery is not None else Nursery(settings)
 
-    from api.routes import bodies, experiments, exports, grids, health
+    from api.routes import bodies, compare, experiments, exports, grids, health
 
     api = APIRouter(prefix=API_PREFIX)
     api.include_router(grids.router)
     api.include_router(experiments.router)
     api.include_router(bodies.router)
     api.include_router(exports.router)
+    api.include_router(compare.router)
     analysis = _analysis_router()
     if analysis is not None:
         api.include_router(analysis)
