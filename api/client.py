@@ -407,9 +407,11 @@ class Client:
         return self.post(path, body, timeout=httpx.Timeout(self.timeout, read=None))
 
     def compare(self, grids: list[int], bodies: list[str] | None = None,
-                truncate: bool = False) -> dict[str, Any]:
-        """Several grids side by side: ``{"grids": [...], "curves": {...},
-        "stats": {...}}``, optionally of some ``bodies`` only.
+                truncate: bool = False, kind: str = "best") -> dict[str, Any]:
+        """Several grids side by side: ``{"grids": [...], "bodies": [...], "trials": n,
+        "truncated": bool, "curves": {...}, "stats": {...}}``, each condition's variant
+        its grid's label (``g4``, ``g4.<variant>``); optionally of some ``bodies`` only;
+        ``kind`` ``best`` (best-so-far curves) or ``raw``.
 
         Raises:
             InvalidRequest: the grids' trial counts or lengths differ; ``truncate=True``
@@ -417,7 +419,7 @@ class Client:
         """
         return self.get(f"{API}/compare", grids=_ids(grids),
                         bodies=",".join(bodies) if bodies else None,
-                        truncate="true" if truncate else None)
+                        truncate="true" if truncate else None, kind=kind)
 
     def report(self, grid: int, html: bool = False, sigma: float | None = None) -> str:
         """The grid's report as Markdown (or HTML): the thesis' Tables 4 and 5, with the
