@@ -17,6 +17,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
 from .curves import CurvesResult
 from .endvalues import EndValueStats
@@ -70,8 +72,22 @@ def _floats(values: Sequence[float | None]) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in values], dtype=float)
 
 
+def _runs_text(curves: CurvesResult) -> str:
+    """ "3 runs", or "2-3 runs" where the conditions (or a partial grid) differ."""
+    counts = [max(c.runs) for c in curves.curves if c.runs]
+    lo, hi = min(counts), max(counts)
+    if lo == hi:
+        return f"{hi} run" if hi == 1 else f"{hi} runs"
+    return f"{lo}–{hi} runs"
+
+
 def curves_figure(curves: CurvesResult, fmt: FigureFormat = "png") -> bytes:
-    """Thesis Fig. 9: one panel per body, a mean line and confidence band per condition."""
+    """Thesis Fig. 9: one panel per body; per condition its centre line (the mean, or
+    the median for the IQR band) and the result's band, coloured by controller (shaded
+    by learner, hue shifted by variant), dashed by learner, with each run's own line
+    thin and translucent when the result carries them. The legend names each condition
+    (controller, and learner and variant where they vary), says what the band is and
+    over how many runs."""
     title = "Best-so-far fitness" if curves.kind == "best" else "Fitness per trial"
     if curves.partial:
         title += " (partial grid)"
@@ -81,30 +97,53 @@ def curves_figure(curves: CurvesResult, fmt: FigureFormat = "png") -> bytes:
     named = naming(condition_of(c) for c in curves.curves)
     ncols = min(3, len(bodies))
     nrows = math.ceil(len(bodies) / ncols)
-    fig = Figure(figsize=(4.2 * ncols, 3.2 * nrows))
+    with_runs = any(c.run_lines for c in curves.curves)
+    entries = len({condition_of(c) for c in curves.curves}) + with_runs
+    # up to 18 conditions: wrap the legend into rows, about two entries per panel wide,
+    # and make the figure taller by the legend's rows (and its title's)
+    ncol = max(1, min(entries, 2 * ncols + (ncols == 1)))
+    legend_height = 0.22 * (math.ceil(entries / ncol) + 1) + 0.1
+    height = 3.2 * nrows + legend_height
+    fig = Figure(figsize=(4.2 * ncols, height))
     panels = dict(zip(bodies, _panel_grid(fig, len(bodies), ncols), strict=True))
     thin = set()
+    with_band = curves.band != "none"
     for c in curves.curves:
         ax = panels[c.body]
         x = np.asarray(c.trials, dtype=float)
         cond = condition_of(c)
         colour = condition_colour(cond, named.variant_index(cond[2]))
-        label = condition_label(cond, named)
-        ax.plot(x, c.mean, color=colour, linestyle=learner_linestyle(c.learner), label=label)
-        lo, hi = _floats(c.lower), _floats(c.upper)
-        ax.fill_between(x, lo, hi, where=np.isfinite(lo), color=colour, alpha=0.2, lw=0)
+        marker = "o" if len(x) == 1 else None  # a line of one point would not show
+        for line in c.run_lines or []:
+            ax.plot(x, _floats(line.values), color=colour, lw=0.7, alpha=0.35, marker=marker,
+                    ms=3, label="_nolegend_", zorder=1)
+        style = learner_linestyle(c.learner)
+        ax.plot(x, c.center_values, color=colour, linestyle=style, marker=marker,
+                label=condition_label(cond, named), zorder=3)
+        if with_band:
+            lo, hi = _floats(c.lower), _floats(c.upper)
+            ax.fill_between(x, lo, hi, where=np.isfinite(lo), color=colour, alpha=0.2, lw=0,
+                            zorder=2)
+            if len(x) == 1 and np.isfinite(lo[0]):  # a band of one trial: an error bar
+                mid = c.center_values[0]
+                ax.errorbar(x, [mid], yerr=[[mid - lo[0]], [hi[0] - mid]], color=colour,
+                            alpha=0.6, capsize=4, lw=1, zorder=2)
         if not c.band_complete:
             thin.add(c.body)
-    pct = f"{100 * curves.confidence:g}%"
     for body, ax in panels.items():
         ax.set_title(body)
         ax.set_xlabel("trial")
+        last = max(c.trials[-1] for c in curves.curves if c.body == body)
+        if last <= 12:  # whole trial numbers only: no trial 1.5
+            ax.set_xticks(range(1, last + 1))
+        else:
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylabel("fitness (m²)")
         if body in thin:
             ax.text(
                 0.02,
                 0.98,
-                f"{pct} band: not enough data (runs < 2) at some trials",
+                "band: not enough data (runs < 2) at some trials",
                 transform=ax.transAxes,
                 va="top",
                 fontsize=7,
@@ -114,18 +153,21 @@ def curves_figure(curves: CurvesResult, fmt: FigureFormat = "png") -> bytes:
         handles, labels = ax.get_legend_handles_labels()
         for handle, lab in zip(handles, labels, strict=True):
             seen.setdefault(lab, handle)
-    ncol = min(len(seen), 6)  # up to 18 conditions: wrap the legend into rows
-    legend_rows = math.ceil(len(seen) / max(ncol, 1))
+    if with_runs:
+        seen["each run (thin)"] = Line2D([], [], color="0.45", lw=0.7, alpha=0.6)
+    what = f"{curves.band_label} ({_runs_text(curves)} per condition)"
     fig.legend(
         list(seen.values()),
         list(seen.keys()),
         loc="lower center",
-        ncol=max(ncol, 1),
+        ncol=ncol,
         bbox_to_anchor=(0.5, -0.02),
         frameon=False,
+        title=what,
+        title_fontsize=9,
     )
-    fig.suptitle(f"{title}: mean and {pct} confidence band over runs")
-    fig.tight_layout(rect=(0, min(0.3, 0.05 * legend_rows), 1, 1))
+    fig.suptitle(f"{title}: {curves.band_label}")
+    fig.tight_layout(rect=(0, legend_height / height, 1, 1))
     return _render(fig, fmt)
 
 

@@ -132,3 +132,69 @@ def test_figures_with_all_new_conditions(grid):
     svg = end_values_figure(end_value_stats(frame), "svg").decode()
     for label in ("P feedback", "IMC vanilla residual", "IMC reservoir residual"):
         assert f"<!-- {label} -->" in svg
+
+
+# ---------------------------------------------------------- curves: bands and runs
+
+BAND_TEXTS = {
+    "ci95": "mean ± 95 % t-CI over runs",
+    "se": "mean ± SE",
+    "iqr": "median, IQR",
+    "none": "mean",
+}
+
+
+def _mixed_frame(grid):
+    """Two controllers x BO and random search x two variants, three runs each."""
+    import pandas as pd
+
+    base = grid(bodies=("spider", "gecko"), controllers=("open_loop", "imc_reservoir"),
+                runs=3, trials=4)
+    parts = []
+    for learner in ("bo", "random"):
+        for variant in ("thesis", "residual"):
+            parts.append(base.assign(
+                learner=learner, variant=variant,
+                experiment_id=f"{learner}-{variant}-" + base["experiment_id"]))
+    return pd.concat(parts)
+
+
+@pytest.mark.parametrize("band", ["ci95", "se", "iqr", "none"])
+@pytest.mark.parametrize("runs", [False, True])
+def test_curves_figure_renders_each_band_with_and_without_runs(grid, band, runs):
+    res = learning_curves(_mixed_frame(grid), band=band, runs=runs)
+    assert_png(curves_figure(res, "png"))
+    svg = curves_figure(res, "svg").decode()
+    assert_svg(svg.encode())
+    # the legend says what the band is and over how many runs
+    assert f"<!-- {BAND_TEXTS[band]} (3 runs per condition) -->" in svg
+    # ... and names controller, learner and variant of each condition
+    for label in ("OL (bo, residual)", "OL (random, thesis)", "IMC reservoir (random, residual)"):
+        assert f"<!-- {label} -->" in svg
+    assert ("<!-- each run (thin) -->" in svg) is runs
+
+
+def test_curves_figure_draws_one_thin_line_per_run(grid):
+    frame = grid(bodies=("spider",), controllers=("open_loop",), runs=3, trials=4)
+    svg_without = curves_figure(learning_curves(frame, band="none"), "svg").decode()
+    svg_with = curves_figure(learning_curves(frame, band="none", runs=True), "svg").decode()
+    # three run lines, thin and translucent (the legend's sample is less translucent)
+    thin = "stroke-opacity: 0.35"
+    assert svg_without.count(thin) == 0
+    assert svg_with.count(thin) == 3
+
+
+def test_curves_figure_band_none_draws_no_band(grid):
+    frame = grid(bodies=("spider",), controllers=("open_loop",), runs=3, trials=4)
+    none = curves_figure(learning_curves(frame, band="none"), "svg").decode()
+    ci = curves_figure(learning_curves(frame), "svg").decode()
+    # fill_between gives a filled path of the condition's colour at alpha 0.2
+    assert "fill-opacity: 0.2" in ci and "fill-opacity: 0.2" not in none
+
+
+def test_curves_figure_counts_runs_that_differ(grid):
+    frame = grid(bodies=("spider",), controllers=("open_loop", "imc_reservoir"),
+                 runs=3, trials=3)
+    frame = frame[~((frame["controller"] == "imc_reservoir") & (frame["run"] == 2))]
+    svg = curves_figure(learning_curves(frame, band="se"), "svg").decode()
+    assert "<!-- mean ± SE (2–3 runs per condition) -->" in svg

@@ -6,7 +6,7 @@ import { fill, h, link, note, num, progress, section, stateBar, stateChip, table
 import { conditionLabel, controllerLabel, learnerText, naming, servoText } from "../labels.js";
 import { purge } from "../plot.js";
 import { poll } from "../poll.js";
-import { renderCurves } from "../charts/curves.js";
+import { BANDS, renderCurves } from "../charts/curves.js";
 import { renderRetest } from "../charts/retest.js";
 import { statsBlock } from "../tables/stats.js";
 import { downloadButton } from "../downloads.js";
@@ -151,12 +151,43 @@ export function gridView(root, id) {
     if (items.length) files.append(h("span", { class: "files-label" }, "Figures and report:"), ...items);
   })();
 
+  // What the curves show: kept here, so the reloads of a running grid ask for the same.
   let kind = "best";
+  let band = "ci95";
+  let withRuns = false;
   const plots = h("div", { class: "plots" });
   const curvesStatus = h("div");
   const kindButton = (k, text) =>
     h("button", { type: "button", class: k === kind ? "toggle on" : "toggle", dataset: { kind: k }, onclick: () => setKind(k) }, text);
-  const toolbar = h("div", { class: "toolbar" }, kindButton("best", "best so far"), kindButton("raw", "fitness of each trial"));
+  const bandSelect = h(
+    "select",
+    {
+      class: "curves-band",
+      "aria-label": "band around the curves",
+      title: "95 % CI: mean ± t-confidence band; SE: mean ± one standard error; IQR: median and 25th–75th percentile; none: the mean alone",
+      onchange: (ev) => {
+        band = ev.target.value;
+        loadCurves();
+      },
+    },
+    BANDS.map(([value, text]) => h("option", { value, selected: value === band }, text)),
+  );
+  const runsBox = h("input", {
+    type: "checkbox",
+    class: "curves-runs",
+    onchange: (ev) => {
+      withRuns = ev.target.checked;
+      loadCurves();
+    },
+  });
+  const toolbar = h(
+    "div",
+    { class: "toolbar curves-options" },
+    kindButton("best", "best so far"),
+    kindButton("raw", "fitness of each trial"),
+    h("label", { class: "curves-option" }, "band ", bandSelect),
+    h("label", { class: "curves-option", title: "each run's own line, thin" }, runsBox, " runs"),
+  );
   fill(curves.body, toolbar, curvesStatus, plots);
   curvesStatus.append(note("loading…"));
 
@@ -166,11 +197,12 @@ export function gridView(root, id) {
     loadCurves();
   }
 
-  let curvesAsked = 0; // a late answer for the other kind must not overwrite a newer one
+  let curvesAsked = 0; // a late answer for an earlier choice must not overwrite a newer one
   async function loadCurves() {
     const asked = ++curvesAsked;
     try {
-      const r = await analysis("/grids/{}/curves", `/grids/${id}/curves?kind=${kind}`);
+      const query = `kind=${kind}&band=${band}&runs=${withRuns}`;
+      const r = await analysis("/grids/{}/curves", `/grids/${id}/curves?${query}`);
       if (asked !== curvesAsked) return;
       if (r === null) {
         plots.replaceChildren();
