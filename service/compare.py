@@ -137,13 +137,14 @@ def comparison_rows(db: Database, plan: ComparisonPlan) -> tuple[Any, dict[int, 
 
 def compare(
     db: Database, grid_ids: Sequence[int], *, bodies: Sequence[str] | None = None,
-    truncate: bool = False, kind: str = "best",
+    truncate: bool = False, kind: str = "best", band: str = "ci95", runs: bool = False,
 ) -> dict[str, Any]:
     """Curves and end-value statistics over the union of the grids' conditions.
 
     Returns:
         ``{grids, bodies, trials, truncated, curves, stats}``; ``curves`` and ``stats``
-        have the shape of one grid's, each condition's ``variant`` its grid label.
+        have the shape of one grid's, each condition's ``variant`` its grid label;
+        ``kind``, ``band`` and ``runs`` as for one grid's curves.
     """
     from service.analysis import end_value_stats, learning_curves
 
@@ -154,7 +155,7 @@ def compare(
         "bodies": plan.bodies,
         "trials": plan.trials,
         "truncated": plan.truncated,
-        "curves": learning_curves(rows, totals, kind=kind).to_dict(),
+        "curves": learning_curves(rows, totals, kind=kind, band=band, runs=runs).to_dict(),
         "stats": end_value_stats(rows, totals).to_dict(),
     }
 

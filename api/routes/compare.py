@@ -8,6 +8,7 @@ from fastapi import APIRouter, Query
 
 from api.deps import NurseryDep
 from service import compare as comparison
+from service.analysis.curves import CurveBand
 from service.exports import parse_grid_ids
 
 router = APIRouter(tags=["compare"])
@@ -23,11 +24,13 @@ def get_compare(
     = None,
     truncate: bool = False,
     kind: Literal["best", "raw"] = "best",
+    band: CurveBand = "ci95",
+    runs: bool = False,
 ) -> dict:
     """Curves and end-value statistics over the union of the grids' conditions, each
     labelled with its grid (``g4``, ``g4.<variant>``), matched by body. 422 when the
     trial lengths differ, or the trial counts without ``truncate=true``."""
     return comparison.compare(
         nursery.db, parse_grid_ids(grids), bodies=comparison.parse_bodies(bodies),
-        truncate=truncate, kind=kind,
+        truncate=truncate, kind=kind, band=band, runs=runs,
     )

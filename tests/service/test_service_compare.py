@@ -117,3 +117,11 @@ def test_parse_bodies():
     assert parse_bodies("spider, gecko") == ["spider", "gecko"]
     with pytest.raises(InvalidInput):
         parse_bodies("spider,,gecko")
+
+
+def test_curve_options_reach_the_comparison(nursery):
+    a = _grid(nursery)
+    b = _grid(nursery, offset=1.0)
+    got = compare(nursery.db, [a, b], band="iqr", runs=True)["curves"]
+    assert got["band"] == "iqr" and got["center"] == "median"
+    assert all(len(c["run_lines"]) == 2 for c in got["curves"])
