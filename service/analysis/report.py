@@ -1,5 +1,11 @@
 """A Markdown (and HTML) report with the thesis' tables and the figures embedded.
 
+It opens with the grid's settings (bodies, conditions and their options, servo, runs,
+trials, seed, n_init, the retest's sigma and repeats) and the provenance its experiments
+recorded (commit, package versions, MJCF hashes), handed in as plain data
+(:class:`ReportSettings`), so that a report read on its own says what it is of. Every
+number goes through :func:`service.analysis.numbers.format_number`.
+
 Table 4 (grouped comparison of end values, paired over bodies) keeps the thesis'
 shape: one column per pair of conditions, rows for each side's mean +- SD, t, p and
 Cohen's d (the pooled-SD d the thesis reports, and d_z beside it). Table 5 (delta
@@ -13,10 +19,14 @@ converter below (only the constructs this report writes), so no dependency is ad
 
 from __future__ import annotations
 
+import base64
 import html
+import json
 import re
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from itertools import combinations
+from typing import Any
 
 from .comparisons import (
     AssumptionFailure,
@@ -28,7 +38,8 @@ from .comparisons import (
 )
 from .curves import CurvesResult
 from .endvalues import EndValueStats
-from .labels import Naming, condition_label, naming, noise_text
+from .labels import Naming, condition_label, controller_label, naming, noise_text
+from .numbers import DASH, format_number, format_p
 from .retest import RetestAnalysis
 from .rows import Completeness, Condition, body_sort_key, condition_of, condition_sort_key
 from .stattests import (
@@ -48,32 +59,24 @@ from .tracking import TrackingErrorStats
 NA = "not enough data"
 
 
-def fmt_num(x: float | None) -> str:
-    """Two decimals, or two significant digits in e-notation for small magnitudes."""
-    if x is None:
-        return "n/a"
-    if x == 0 or abs(x) >= 0.01:
-        return f"{x:.2f}"
-    return f"{x:.2e}"
-
-
 def fmt_summary(s: Summary) -> str:
-    """ "mean ± SD" (the SD as n/a below two values)."""
+    """ "mean ± SD" (the SD as "–" below two values)."""
     if s.mean is None:
-        return "n/a"
-    return f"{fmt_num(s.mean)} ± {fmt_num(s.std)}"
+        return DASH
+    return f"{format_number(s.mean)} ± {format_number(s.std)}"
 
 
 def fmt_p(p: float | None) -> str:
-    """p with its stars; below 0.001 written "<0.001"."""
+    """p with its stars; below 0.001 written "< 0.001"."""
     if p is None:
         return NA
-    text = "<0.001" if p < 0.001 else f"{p:.3f}"
-    return text + stars(p)
+    return format_p(p) + stars(p)
 
 
 def fmt_t(test: TTest | NotEnoughData) -> str:
-    return NA if isinstance(test, NotEnoughData) else f"{test.t:.2f} ({test.df})"
+    if isinstance(test, NotEnoughData):
+        return NA
+    return f"{format_number(test.t)} ({format_number(test.df)})"
 
 
 def fmt_test_p(
@@ -90,28 +93,56 @@ def fmt_holm(test: TTest | MannWhitney | Wilcoxon | NotEnoughData) -> str:
 
 
 def fmt_u(test: MannWhitney | NotEnoughData) -> str:
-    return NA if isinstance(test, NotEnoughData) else f"{test.u:g}"
+    return NA if isinstance(test, NotEnoughData) else format_number(test.u)
 
 
 def fmt_d(effect: EffectSize | NotEnoughData) -> str:
-    return NA if isinstance(effect, NotEnoughData) else f"{effect.d:.2f}"
+    return NA if isinstance(effect, NotEnoughData) else format_number(effect.d)
 
 
 def fmt_f(test: FTest | NotEnoughData) -> str:
     if isinstance(test, NotEnoughData):
         return NA
-    return f"{test.f:.2f} ({test.df1}, {test.df2}), p {fmt_p(test.p)}"
+    dfs = f"{format_number(test.df1)}, {format_number(test.df2)}"
+    return f"{format_number(test.f)} ({dfs}), p {fmt_p(test.p)}"
 
 
 def _cell(text: object) -> str:
+    if isinstance(text, int | float) and not isinstance(text, bool):
+        text = format_number(text)
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
+#: One number as format_number writes it ("< 0.001" and "–" too).
+_NUMBER = re.compile(r"< 0\.001|[-+]?(?:\d+(?:\.\d+)?(?:e[-+]\d+)?|∞)|–")
+#: What may stand between the numbers of a numeric cell: "0.5 ± 0.1 (n=5)", "2.1 (8)",
+#: "0.3 (4, 4), p 0.02*", "0.1 to 0.9", stars.
+_BETWEEN = re.compile(r"^(?:[\s±(),*=]|\bn\b|\bp\b|\bto\b)*$")
+#: Cells that neither make nor break a numeric column.
+_NEUTRAL = {"", NA, "n/a"}
+
+
+def _numeric_cell(cell: str) -> bool:
+    """A cell made of numbers and their separators only (not a hash, version or name)."""
+    return _NUMBER.match(cell) is not None and bool(_BETWEEN.match(_NUMBER.sub(" ", cell)))
+
+
+def _numeric_column(cells: Sequence[str]) -> bool:
+    shown = [c for c in cells if c not in _NEUTRAL]
+    return bool(shown) and all(_numeric_cell(c) for c in shown)
+
+
 def table(header: Sequence[object], rows: Sequence[Sequence[object]]) -> list[str]:
-    """A Markdown pipe table."""
+    """A Markdown pipe table; a column whose every cell is a number (the first column,
+    the row's label, never) is right-aligned (``---:``)."""
+    cells = [[_cell(c) for c in row] for row in rows]
+    align = ["---"] + [
+        "---:" if _numeric_column([r[i] for r in cells if i < len(r)]) else "---"
+        for i in range(1, len(header))
+    ]
     lines = ["| " + " | ".join(_cell(h) for h in header) + " |"]
-    lines.append("|" + "|".join("---" for _ in header) + "|")
-    lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in rows]
+    lines.append("|" + "|".join(align[: len(header)]) + "|")
+    lines += ["| " + " | ".join(row) + " |" for row in cells]
     return lines + [""]
 
 
@@ -140,14 +171,15 @@ def _curves_section(curves: CurvesResult, figures: Mapping[str, str]) -> list[st
     for c in curves.curves:
         if not c.trials:
             continue
-        band = NA if c.lower[-1] is None else f"{fmt_num(c.lower[-1])} to {fmt_num(c.upper[-1])}"
+        band = (NA if c.lower[-1] is None
+                else f"{format_number(c.lower[-1])} to {format_number(c.upper[-1])}")
         rows.append(
             [
                 c.body,
                 condition_label(condition_of(c), named),
                 c.trials[-1],
                 c.runs[-1],
-                fmt_num(c.mean[-1]),
+                format_number(c.mean[-1]),
                 band,
             ]
         )
@@ -487,6 +519,257 @@ def _retest_section(retest: RetestAnalysis, figures: Mapping[str, str]) -> list[
     return lines
 
 
+# ------------------------------------------------------------------ settings, provenance
+
+Recorded = Mapping[str | None, int]
+"""The distinct values one record took over a grid's experiments, each with how many
+experiments recorded it; the key None counts the experiments that recorded none."""
+
+
+@dataclass(frozen=True)
+class VariantSettings:
+    """One variant: its overrides as the grid gave them, and the settings its
+    experiments ran with (the overrides applied over the grid's)."""
+
+    name: str
+    overrides: Mapping[str, Any]
+    controller_options: Mapping[str, Any]
+    learner_options: Mapping[str, Any]
+    servo: str
+    servo_options: Mapping[str, Any]
+    target_direction: float
+
+
+@dataclass(frozen=True)
+class MjcfRecord:
+    """The MJCF sha256 of one body (``variant`` None: the same in each variant; else of
+    that variant, when the variants' servos make different models)."""
+
+    body: str
+    variant: str | None
+    sha256: Recorded
+    experiments: int
+
+
+@dataclass(frozen=True)
+class ProvenanceSummary:
+    """What a grid's experiments recorded: the service at their creation (commit,
+    versions, Python, MJCF hash) and the workers that ran them (versions, Python, the
+    MJCF hash they built). ``versions`` maps a package to (service, workers)."""
+
+    experiments: int
+    commit: Recorded
+    versions: Mapping[str, tuple[Recorded, Recorded]]
+    python: tuple[Recorded, Recorded]
+    mjcf: Sequence[MjcfRecord]
+
+
+@dataclass(frozen=True)
+class ReportSettings:
+    """A grid's settings as the report opens with them: plain data (built from the
+    database by ``service.report_settings``), so this module never reads one.
+
+    ``n_init``: ``(learner, variant, n_init)`` for each learner that draws an initial
+    Latin hypercube (variant "" where the grid has none); ``retest_sigma`` None: no
+    retest yet."""
+
+    name: str
+    seed: int
+    bodies: Sequence[str]
+    controllers: Sequence[str]
+    learners: Sequence[str]
+    runs: int
+    trials: int
+    trial_seconds: float
+    target_direction: float
+    servo: str
+    servo_options: Mapping[str, Any] = field(default_factory=dict)
+    controller_options: Mapping[str, Any] = field(default_factory=dict)
+    learner_options: Mapping[str, Any] = field(default_factory=dict)
+    variants: Sequence[VariantSettings] = ()
+    n_init: Sequence[tuple[str, str, int]] = ()
+    warnings: Sequence[str] = ()
+    retest_sigma: float | None = None
+    retest_repeats: int = 0
+    retest_sigmas: Sequence[float] = ()
+    provenance: ProvenanceSummary | None = None
+
+
+def _setting(value: Any) -> str:
+    """A setting as given (exact: settings are inputs, not measurements)."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, float) and value.is_integer():
+        return str(int(value))
+    return json.dumps(value, sort_keys=True)
+
+
+def _options(options: Mapping[str, Any]) -> str:
+    if not options:
+        return "none (the defaults)"
+    return ", ".join(f"{k}={_setting(v)}" for k, v in sorted(options.items()))
+
+
+def _many(n: int, word: str) -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
+def _n_init_text(entries: Sequence[tuple[str, str, int]], variant: str | None = None) -> str:
+    shown = [(lrn, n) for lrn, v, n in entries if variant is None or v == variant]
+    if not shown:
+        return "none (no learner draws an initial Latin hypercube)"
+    distinct = dict.fromkeys(shown)
+    return ", ".join(f"{lrn} {n}" for lrn, n in distinct)
+
+
+def _n_init_varies(s: ReportSettings) -> bool:
+    per_learner: dict[str, set[int]] = {}
+    for lrn, _, n in s.n_init:
+        per_learner.setdefault(lrn, set()).add(n)
+    return any(len(v) > 1 for v in per_learner.values())
+
+
+def _retest_text(s: ReportSettings) -> str:
+    if s.retest_sigma is None:
+        return "no retest yet"
+    text = noise_text(s.retest_sigma, s.retest_repeats)
+    others = [f"{v:g}" for v in s.retest_sigmas]
+    if len(others) > 1:
+        text += f" (stored sigmas: {', '.join(others)}; this report shows {s.retest_sigma:g})"
+    return text
+
+
+def _settings_section(s: ReportSettings) -> list[str]:
+    variants = [v.name for v in s.variants]
+    axes = [_many(len(s.controllers), "controller"), _many(len(s.learners), "learner")]
+    if variants:
+        axes.append(_many(len(variants), "variant"))
+    n_conditions = len(s.controllers) * len(s.learners) * max(len(variants), 1)
+    controllers = ", ".join(
+        c if controller_label(c) == c else f"{controller_label(c)} ({c})" for c in s.controllers
+    )
+    n_init = (
+        "per variant, below" if s.variants and _n_init_varies(s) else _n_init_text(s.n_init)
+    )
+    rows = [
+        ["Bodies", ", ".join(s.bodies)],
+        ["Controllers", controllers],
+        ["Learners", ", ".join(s.learners)],
+        ["Variants", ", ".join(variants) if variants else "none"],
+        ["Conditions", f"{' × '.join(axes)} = {n_conditions} (controller, learner, variant)"],
+        ["Controller options", _options(s.controller_options)],
+        ["Learner options", _options(s.learner_options)],
+        ["n_init (initial Latin-hypercube samples)", n_init],
+        ["Servo", s.servo],
+        ["Servo options", _options(s.servo_options)],
+        ["Runs", f"{s.runs} per body and condition"],
+        ["Trials", f"{s.trials} per experiment"],
+        ["Trial length", f"{_setting(s.trial_seconds)} s"],
+        ["Seed", f"{s.seed} (an experiment's seed derives from it, its body and its run)"],
+        ["Target direction", f"{_setting(s.target_direction)} rad from the initial heading"],
+        ["Noise retest", _retest_text(s)],
+    ]
+    lines = ["## Settings", ""]
+    lines += table(["Setting", "Value"], rows)
+    for warning in s.warnings:
+        lines += [f"> Budget warning: {warning}", ""]
+    if s.variants:
+        lines += _variants_table(s)
+    return lines
+
+
+def _variants_table(s: ReportSettings) -> list[str]:
+    lines = [
+        "### Variants",
+        "",
+        "Each variant's overrides, and the settings its experiments ran with: controller, "
+        "learner and servo options merged key by key over the grid's; servo and target "
+        "direction replace the grid's.",
+        "",
+    ]
+    rows = [
+        [
+            v.name,
+            _options(v.overrides) if v.overrides else "none (the grid's settings)",
+            _options(v.controller_options),
+            _options(v.learner_options),
+            v.servo,
+            _options(v.servo_options),
+            f"{_setting(v.target_direction)} rad",
+            _n_init_text(s.n_init, v.name),
+        ]
+        for v in s.variants
+    ]
+    header = ["Variant", "Overrides", "Controller options", "Learner options", "Servo",
+              "Servo options", "Target direction", "n_init"]
+    return lines + table(header, rows)
+
+
+def _recorded(values: Recorded, total: int) -> str:
+    """One record's distinct values; their counts when they differ between experiments,
+    and how many experiments recorded none."""
+    missing = values.get(None, 0)
+    shown = sorted(((v, n) for v, n in values.items() if v is not None),
+                   key=lambda kv: (-kv[1], kv[0]))
+    if not shown:
+        return "not recorded"
+    if len(shown) == 1:
+        text = shown[0][0]
+    else:
+        text = "differs between experiments: " + ", ".join(
+            f"{v} ({n} of {total})" for v, n in shown
+        )
+    if missing:
+        text += f" ({missing} of {total} experiments recorded none)"
+    return text
+
+
+def _provenance_section(p: ProvenanceSummary) -> list[str]:
+    lines = [
+        "## Provenance",
+        "",
+        f"As recorded by the grid's {_many(p.experiments, 'experiment')}: by the service "
+        "when it created them, and by the workers that ran them (an experiment not run yet "
+        "has no worker record). A value that differs between experiments is listed with "
+        "its count.",
+        "",
+    ]
+    service_py, worker_py = p.python
+    rows = [
+        ["Code commit", _recorded(p.commit, p.experiments)],
+        ["Python (service)", _recorded(service_py, p.experiments)],
+        ["Python (workers)", _recorded(worker_py, p.experiments)],
+    ]
+    lines += table(["Record", "Value"], rows)
+    lines += ["### Package versions", ""]
+    rows = [
+        [pkg, _recorded(service, p.experiments), _recorded(worker, p.experiments)]
+        for pkg, (service, worker) in p.versions.items()
+    ]
+    lines += table(["Package", "Service", "Workers"], rows)
+    lines += [
+        "### MJCF sha256 per body",
+        "",
+        "The hash of the simulated model (the body with its servo), as the service computed "
+        "it and as the workers built it; per variant where the variants' servos differ.",
+        "",
+    ]
+    if all(m.variant is None for m in p.mjcf):
+        rows = [[m.body, _recorded(m.sha256, m.experiments)] for m in p.mjcf]
+        return lines + table(["Body", "MJCF sha256"], rows)
+    rows = [
+        [m.body, "every variant" if m.variant is None else (m.variant or "no variant"),
+         _recorded(m.sha256, m.experiments)]
+        for m in p.mjcf
+    ]
+    return lines + table(["Body", "Variant", "MJCF sha256"], rows)
+
+
+def png_data_uri(png: bytes) -> str:
+    """A PNG as a ``data:`` URI, for a report that carries its figures."""
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
+
+
 NOTES = [
     "## Definitions",
     "",
@@ -505,6 +788,10 @@ NOTES = [
     "check fails at p < 0.05.",
     "- d keeps its sign: positive where a (the first of a pair) is the larger.",
     '- Stars: * p < 0.05, ** p < 0.01. "not enough data": a group with n < 2 or zero variance.',
+    "- Numbers: 3 significant digits, in fixed notation from 0.001 to below 10000 (0.00413, "
+    "4.13, 4130), else as 4.13e-05 or 1.23e+05; whole numbers in full; halves round away "
+    'from zero; "–": no value (an SD of one value); p below 0.001 as "< 0.001". Settings '
+    "are shown exactly as given.",
     "",
 ]
 
@@ -516,11 +803,18 @@ def report_markdown(
     *,
     curves: CurvesResult | None = None,
     title: str = "Grid analysis",
+    settings: ReportSettings | None = None,
 ) -> str:
-    """The report as Markdown; ``figures`` maps a figure name ("curves", "end_values",
-    "retest", or any other, listed at the end) to the relative path or URL to embed."""
+    """The report as Markdown: the grid's settings and provenance first (when given),
+    then the curves, the end values and the retest. ``figures`` maps a figure name
+    ("curves", "end_values", "retest", or any other, listed at the end) to the image to
+    show: a path relative to the report, or a ``data:`` URI (:func:`png_data_uri`)."""
     figures = dict(figures or {})
     lines = [f"# {title}", ""]
+    if settings is not None:
+        lines += _settings_section(settings)
+        if settings.provenance is not None:
+            lines += _provenance_section(settings.provenance)
     sections = (
         ("curves", "Learning curves", curves, _curves_section),
         ("end_values", "End values", stats, _end_values_section),
@@ -541,6 +835,30 @@ def report_markdown(
     return "\n".join(lines)
 
 
+STYLESHEET = """\
+body{font:15px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,"Helvetica Neue",Arial,
+sans-serif;color:#1d1d1f;background:#fff;max-width:72rem;margin:2rem auto;padding:0 1.25rem}
+h1,h2,h3,h4{line-height:1.25;margin:1.6em 0 .5em}
+h1{font-size:1.7em;margin-top:0}
+h2{font-size:1.35em;border-bottom:1px solid #d0d0d5;padding-bottom:.2em}
+h3{font-size:1.12em}
+h4{font-size:1em}
+table{border-collapse:collapse;margin:.4em 0 1.2em;font-size:.88em;display:block;
+max-width:100%;overflow-x:auto}
+th,td{border:1px solid #c4c4cc;padding:.25em .6em;vertical-align:top;text-align:left}
+th{background:#ececf1;font-weight:600}
+tbody tr:nth-child(even){background:#f6f6f9}
+td.num,th.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
+img{display:block;max-width:100%;height:auto;margin:.5em 0}
+blockquote{margin:.8em 0;padding:.4em .9em;border-left:4px solid #e0a800;background:#fff8e1}
+blockquote p{margin:0}
+li{margin:.2em 0}
+"""
+"""The report's one stylesheet, inlined in its <style>: system fonts only, nothing to
+fetch. Tables: borders, zebra rows, numeric columns right-aligned; images scaled to
+the page."""
+
+
 def report_html(
     stats: EndValueStats | None = None,
     retest: RetestAnalysis | None = None,
@@ -548,15 +866,18 @@ def report_html(
     *,
     curves: CurvesResult | None = None,
     title: str = "Grid analysis",
+    settings: ReportSettings | None = None,
 ) -> str:
-    """The same report as a standalone HTML page."""
-    body = markdown_to_html(report_markdown(stats, retest, figures, curves=curves, title=title))
+    """The same report as a standalone HTML page with its stylesheet inlined; with the
+    figures as ``data:`` URIs it is one self-contained file."""
+    markdown = report_markdown(stats, retest, figures, curves=curves, title=title,
+                               settings=settings)
     return (
-        '<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n'
+        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">\n'
         f"<title>{html.escape(title)}</title>\n"
-        "<style>table{border-collapse:collapse}td,th{border:1px solid #999;"
-        "padding:2px 6px}img{max-width:100%}</style>\n"
-        f"</head>\n<body>\n{body}</body>\n</html>\n"
+        f"<style>\n{STYLESHEET}</style>\n"
+        f"</head>\n<body>\n{markdown_to_html(markdown)}</body>\n</html>\n"
     )
 
 
@@ -568,6 +889,15 @@ def _split_row(line: str) -> list[str]:
     inner = line.strip()[1:-1]
     cells = re.split(r"(?<!\\)\|", inner)
     return [c.strip().replace("\\|", "|") for c in cells]
+
+
+def _html_row(tag: str, cells: Sequence[str], right: Sequence[bool]) -> str:
+    """One table row; the cells of a right-aligned (``---:``) column get class "num"."""
+    out = []
+    for k, text in enumerate(cells):
+        css = ' class="num"' if k < len(right) and right[k] else ""
+        out.append(f"<{tag}{css}>{html.escape(text)}</{tag}>")
+    return "<tr>" + "".join(out) + "</tr>"
 
 
 def markdown_to_html(markdown: str) -> str:
@@ -593,12 +923,14 @@ def markdown_to_html(markdown: str) -> str:
             while i < len(lines) and lines[i].startswith("|"):
                 block.append(lines[i])
                 i += 1
-            out.append("<table>")
             head = _split_row(block[0])
-            out.append("<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in head) + "</tr>")
+            right = [c.endswith(":") for c in _split_row(block[1])] if len(block) > 1 else []
+            out.append("<table>")
+            out.append("<thead>" + _html_row("th", head, right) + "</thead>")
+            out.append("<tbody>")
             for row in block[2:]:
-                cells = _split_row(row)
-                out.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
+                out.append(_html_row("td", _split_row(row), right))
+            out.append("</tbody>")
             out.append("</table>")
         elif line.startswith("- "):
             out.append("<ul>")

@@ -8,8 +8,8 @@ from scipy import stats as sps
 
 from service.analysis.curves import learning_curves
 from service.analysis.endvalues import end_value_stats
+from service.analysis.numbers import format_number as fmt_num
 from service.analysis.report import (
-    fmt_num,
     fmt_p,
     markdown_to_html,
     report_html,
@@ -22,13 +22,14 @@ FIGURES = {"curves": "fig/curves.png", "end_values": "fig/end.svg", "retest": "f
 
 
 def test_number_formats():
-    assert fmt_num(0.7712) == "0.77"
-    assert fmt_num(-0.0362) == "-0.04"
-    assert fmt_num(0.00362) == "3.62e-03"
-    assert fmt_num(None) == "n/a"
-    assert fmt_p(0.0004) == "<0.001**"
-    assert fmt_p(0.03) == "0.030*"
-    assert fmt_p(0.2) == "0.200"
+    assert fmt_num(0.7712) == "0.771"
+    assert fmt_num(-0.0362) == "-0.0362"
+    assert fmt_num(0.000362) == "3.62e-04"
+    assert fmt_num(None) == "–"
+    assert fmt_p(0.0004) == "< 0.001**"
+    assert fmt_p(0.03) == "0.03*"
+    assert fmt_p(0.2) == "0.2"
+    assert fmt_p(None) == "not enough data"
 
 
 def test_table4_rows(grid):
@@ -54,9 +55,9 @@ def test_table4_rows(grid):
     pooled_row = next(
         line for line in md.splitlines() if line.startswith("| Cohen's d (pooled SD) |")
     )
-    assert pooled_row.split(" | ")[1] == f"{d_pooled:.2f}"
+    assert pooled_row.split(" | ")[1] == fmt_num(d_pooled)
     z_row = next(line for line in md.splitlines() if line.startswith("| Cohen's d_z |"))
-    assert z_row.split(" | ")[1] == f"{d_z:.2f}"
+    assert z_row.split(" | ")[1] == fmt_num(d_z)
     assert "![End values](fig/end.svg)" in md
 
 
@@ -66,8 +67,8 @@ def test_per_body_rows(grid):
     md = report_markdown(stats)
     comp = stats.per_body[0]
     row = next(line for line in md.splitlines() if line.startswith("| spider | OL vs IMC vanilla"))
-    assert f"| {comp.result.t_test.t:.2f} (8) | {fmt_p(comp.result.t_test.p)} |" in row
-    assert f"| {comp.result.cohens_d.d:.2f} |" in row
+    assert f"| {fmt_num(comp.result.t_test.t)} (8) | {fmt_p(comp.result.t_test.p)} |" in row
+    assert f"| {fmt_num(comp.result.cohens_d.d)} |" in row
 
 
 def test_table5_rows(retest_rows):
@@ -84,7 +85,7 @@ def test_table5_rows(retest_rows):
     expected = (
         f"| spider{star} | {fmt_num(ol.mean())} ± {fmt_num(ol.std(ddof=1))} | "
         f"{fmt_num(res.mean())} ± {fmt_num(res.std(ddof=1))} | {fmt_p(t.pvalue)} | "
-        f"{holm} | {(ol.mean() - res.mean()) / pooled:.2f} |"
+        f"{holm} | {fmt_num((ol.mean() - res.mean()) / pooled)} |"
     )
     assert expected in md
     grouped = next(line for line in md.splitlines() if line.startswith("| Grouped |"))
@@ -115,9 +116,11 @@ def test_html_report(grid, retest_rows):
     assert '<img src="fig/curves.png" alt="Learning curves">' in page
     assert '<img src="x.png" alt="extra">' in page
     assert (
-        "<th>Δ OL</th><th>Δ IMC reservoir</th><th>p-value</th><th>p (Holm)</th><th>d</th>" in page
+        '<th>Body</th><th class="num">Δ OL</th><th class="num">Δ IMC reservoir</th>'
+        '<th class="num">p-value</th><th class="num">p (Holm)</th><th class="num">d</th>' in page
     )
     assert page.count("<table>") == page.count("</table>") >= 5
+    assert page.count("<tbody>") == page.count("<table>")
     assert "<td>Grouped</td>" in page
 
 
@@ -179,8 +182,9 @@ def test_per_body_rows_carry_holm_and_mann_whitney(grid):
     r = comp.result
     row = next(line for line in md.splitlines() if line.startswith("| spider | OL vs IMC vanilla"))
     assert (
-        f"| {fmt_p(r.t_test.p)} | {fmt_p(r.t_test.p_holm)} | {r.cohens_d.d:.2f} | "
-        f"{r.mann_whitney.u:g} | {fmt_p(r.mann_whitney.p)} | {fmt_p(r.mann_whitney.p_holm)} |"
+        f"| {fmt_p(r.t_test.p)} | {fmt_p(r.t_test.p_holm)} | {fmt_num(r.cohens_d.d)} | "
+        f"{fmt_num(r.mann_whitney.u)} | {fmt_p(r.mann_whitney.p)} | "
+        f"{fmt_p(r.mann_whitney.p_holm)} |"
     ) in row
     assert "per-body t-tests 9, per-body Mann-Whitney U 9, grouped paired t-tests 3" in md
     wilcoxon = next(line for line in md.splitlines() if line.startswith("| Wilcoxon p |"))
@@ -223,11 +227,11 @@ def test_retest_section_names_sigma_repeats_and_d_dir(retest_rows):
         if line.startswith("| spider")
     )
     assert (
-        f"| {fmt_p(d_dir.t_test.p)} | {fmt_p(d_dir.t_test.p_holm)} | {d_dir.cohens_d.d:.2f} |"
+        f"| {fmt_p(d_dir.t_test.p)} | {fmt_p(d_dir.t_test.p_holm)} | {fmt_num(d_dir.cohens_d.d)} |"
         in row
     )
     grouped = next(line for line in md.splitlines() if line.startswith("| Grouped |"))
-    assert grouped.endswith(f"| {retest.grouped[0].result.cohens_d_pooled.d:.2f} |")
+    assert grouped.endswith(f"| {fmt_num(retest.grouped[0].result.cohens_d_pooled.d)} |")
     assert "| Body | Condition | Metric | n | Original | Noisy | Δ | Relative Δ |" in md
 
 
@@ -242,3 +246,95 @@ def test_grouped_table_has_a_row_per_pair_beyond_three_pairs(grid):
     assert rows[0].startswith("| OL vs P feedback |")
     assert rows[0].split(" | ")[5] == fmt_p(first.result.t_test.p)
     assert "| Comparison (a vs b) |" in section
+
+
+def _settings(**kw):
+    from service.analysis.report import (
+        MjcfRecord,
+        ProvenanceSummary,
+        ReportSettings,
+        VariantSettings,
+    )
+
+    prov = ProvenanceSummary(
+        experiments=4,
+        commit={"abc123def": 3, "0fedcba98-dirty": 1},
+        versions={"mujoco": ({"3.2.0": 4}, {"3.2.0": 3, None: 1}),
+                  "scipy": ({None: 4}, {"1.14.0": 3, None: 1})},
+        python=({"3.11.7": 4}, {"3.11.7": 3, None: 1}),
+        mjcf=[MjcfRecord("spider", "soft", {"a" * 64: 2}, 2),
+              MjcfRecord("spider", "stiff", {"b" * 64: 2}, 2)],
+    )
+    base = dict(
+        name="g", seed=7, bodies=["spider"], controllers=["open_loop", "imc_vanilla"],
+        learners=["bo"], runs=2, trials=30, trial_seconds=60.0, target_direction=0.0,
+        servo="position", controller_options={"reservoir_size": 100},
+        learner_options={"n_init": 10},
+        variants=[
+            VariantSettings("soft", {}, {"reservoir_size": 100}, {"n_init": 10}, "position",
+                            {}, 0.0),
+            VariantSettings("stiff", {"servo_options": {"kp": 2.5}}, {"reservoir_size": 100},
+                            {"n_init": 10}, "position", {"kp": 2.5}, 0.0),
+        ],
+        n_init=[("bo", "soft", 10), ("bo", "stiff", 10)],
+        warnings=["learner 'bo': trials 30 <= n_init 50"],
+        retest_sigma=0.05, retest_repeats=5, retest_sigmas=[0.05, 0.1],
+        provenance=prov,
+    )
+    base.update(kw)
+    return ReportSettings(**base)
+
+
+def test_report_opens_with_settings_and_provenance(grid):
+    md = report_markdown(end_value_stats(grid()), settings=_settings(), title="Grid 3: g")
+    head = md.split("## End values")[0]
+    assert head.index("## Settings") < head.index("## Provenance")
+    assert "| Controllers | OL (open_loop), IMC vanilla (imc_vanilla) |" in head
+    assert "| Controller options | reservoir_size=100 |" in head
+    assert "| n_init (initial Latin-hypercube samples) | bo 10 |" in head  # same in each
+    assert ("| Noise retest | noise sigma 0.05, 5 repeats (stored sigmas: 0.05, 0.1; this "
+            "report shows 0.05) |") in head
+    assert "> Budget warning: learner 'bo': trials 30 <= n_init 50" in head
+    assert '| stiff | servo_options={"kp": 2.5} | reservoir_size=100 | n_init=10 | position |' \
+        " kp=2.5 | 0 rad | bo 10 |" in head
+    assert ("| Code commit | differs between experiments: abc123def (3 of 4), "
+            "0fedcba98-dirty (1 of 4) |") in head
+    assert "| mujoco | 3.2.0 | 3.2.0 (1 of 4 experiments recorded none) |" in head
+    assert "| scipy | not recorded | 1.14.0 (1 of 4 experiments recorded none) |" in head
+    assert f"| spider | soft | {'a' * 64} |" in head
+    assert f"| spider | stiff | {'b' * 64} |" in head
+    assert "| Noise retest | no retest yet |" in report_markdown(
+        settings=_settings(retest_sigma=None, retest_repeats=0, retest_sigmas=[]))
+
+
+def test_html_is_one_styled_page_with_its_figures_inside(grid, retest_rows):
+    from service.analysis.report import STYLESHEET, png_data_uri
+
+    png = b"\x89PNG\r\n\x1a\n" + b"\0" * 8
+    figures = {n: png_data_uri(png) for n in ("curves", "end_values", "retest")}
+    frame = grid()
+    page = report_html(end_value_stats(frame), retest_analysis(retest_rows()), figures,
+                       curves=learning_curves(frame), settings=_settings())
+    assert page.count('<img src="data:image/png;base64,iVBORw0KGgo') == 3
+    assert "http://" not in page and "https://" not in page
+    assert f"<style>\n{STYLESHEET}</style>" in page
+    for rule in ("border-collapse", "tbody tr:nth-child(even)", "td.num", "max-width",
+                 "img{"):
+        assert rule in STYLESHEET
+    assert "@import" not in STYLESHEET and "url(" not in STYLESHEET
+    # numbers right-aligned, names and hashes not
+    assert '<td class="num">' in page
+    assert f"<td>{'a' * 64}</td>" in page and "<td>3.11.7</td>" in page
+
+
+def test_report_numbers_go_through_format_number(grid, retest_rows):
+    stats = end_value_stats(grid())
+    md = report_markdown(stats)
+    g = stats.groups[0]
+    assert f"| {fmt_num(g.summary.mean)} ± {fmt_num(g.summary.std)} (n=5) |" in md
+    retest = retest_analysis(retest_rows())
+    snake = next(c for c in retest.per_body if c.body == "snake").result.t_test
+    assert snake.p < 0.001
+    row = next(line for line in report_markdown(retest=retest).splitlines()
+               if line.startswith("| snake*"))
+    assert row.split(" | ")[3] == "< 0.001**"  # Table 5's p-value column

@@ -56,20 +56,39 @@ export function tableRow(cells, attrs = {}) {
   return h("tr", attrs, cells.map((c) => (c instanceof Node && c.tagName === "TD" ? c : h("td", {}, c))));
 }
 
-/** A number for a table: fixed significant digits; "–" for null. */
-export function num(x, digits = 4) {
+/**
+ * A number as service/analysis/numbers.py format_number writes it (the report and the
+ * CLI): 3 significant digits; fixed notation for rounded magnitudes 1e-3 <= |x| < 1e4
+ * (0.00413, 4.13, 4130), else 4.13e-05 / 1.23e+05; trailing zeros dropped; whole
+ * numbers below 1e15 in full; halves away from zero (toExponential's rounding, which
+ * the Python side follows); "–" for null and NaN, "∞" / "-∞" for the infinities.
+ */
+export function num(x) {
   if (x === null || x === undefined || Number.isNaN(x)) return "–";
   if (typeof x !== "number") return String(x);
-  if (Number.isInteger(x)) return String(x);
-  const a = Math.abs(x);
-  if (a !== 0 && (a < 1e-3 || a >= 1e6)) return x.toExponential(digits - 1);
-  return x.toPrecision(digits).replace(/(\.\d*?)0+$/, "$1").replace(/\.$/, "");
+  if (x === Infinity) return "∞";
+  if (x === -Infinity) return "-∞";
+  if (Number.isInteger(x) && Math.abs(x) < 1e15) return String(x);
+  const [mantissa, power] = Math.abs(x).toExponential(2).split("e");
+  const digits = mantissa.replace(".", "");
+  const exp = Number(power);
+  let body;
+  if (exp >= -3 && exp <= 3) {
+    const whole = exp >= 0 ? digits.slice(0, exp + 1).padEnd(exp + 1, "0") : "0";
+    const frac = (exp >= 0 ? digits.slice(exp + 1) : "0".repeat(-exp - 1) + digits).replace(/0+$/, "");
+    body = frac ? `${whole}.${frac}` : whole;
+  } else {
+    const rest = digits.slice(1).replace(/0+$/, "");
+    const sign = exp < 0 ? "-" : "+";
+    body = `${digits[0]}${rest ? `.${rest}` : ""}e${sign}${String(Math.abs(exp)).padStart(2, "0")}`;
+  }
+  return x < 0 ? `-${body}` : body;
 }
 
-/** A p value: "<0.001" below a thousandth. */
+/** A p value as numbers.py format_p writes it: "< 0.001" below a thousandth, else num(p). */
 export function pValue(p) {
-  if (p === null || p === undefined) return "–";
-  return p < 0.001 ? "<0.001" : p.toFixed(3);
+  if (p === null || p === undefined || Number.isNaN(p)) return "–";
+  return p < 0.001 ? "< 0.001" : num(p);
 }
 
 export function when(iso) {

@@ -7,7 +7,7 @@ import { picture } from "../media.js";
 import { failure } from "./common.js";
 
 function facts(b) {
-  const box = b.bounding_box && b.bounding_box.size ? b.bounding_box.size.map((x) => num(x, 3)).join(" × ") + " m" : "–";
+  const box = b.bounding_box && b.bounding_box.size ? b.bounding_box.size.map((x) => num(x)).join(" × ") + " m" : "–";
   const pairs = [
     ["kind", b.builtin ? "builtin" : "custom"],
     ["modules", num(b.modules)],
