@@ -321,11 +321,14 @@ def run_retest(
 # ------------------------------------------------------------------ analysis
 
 
-def curves(db: Database, grid_id: int, kind: str = "best") -> Any:
+def curves(db: Database, grid_id: int, kind: str = "best", band: str = "ci95",
+           runs: bool = False) -> Any:
+    """The grid's learning curves: ``band`` "ci95" (mean, t band), "se", "iqr" (median)
+    or "none"; ``runs`` adds each run's line (``service.analysis.curves``)."""
     from service.analysis import learning_curves
 
     rows, totals = trial_rows(db, grid_id)
-    return learning_curves(rows, totals, kind=kind)
+    return learning_curves(rows, totals, kind=kind, band=band, runs=runs)
 
 
 def stats(db: Database, grid_id: int, complete_only: bool = False) -> Any:
@@ -352,36 +355,54 @@ def retest(
 
 
 def figure(db: Database, grid_id: int, name: str, fmt: str = "png",
-           sigma: float | None = None) -> bytes:
-    """One figure; the retest figure shows one sigma (default the newest)."""
+           sigma: float | None = None, band: str = "ci95", runs: bool = False) -> bytes:
+    """One figure; the retest figure shows one sigma (default the newest), the curves
+    figure the ``band`` and, with ``runs``, each run's line (the other figures ignore
+    both)."""
     from service.analysis.figures import FIGURE_NAMES, render_figure
 
     if name not in FIGURE_NAMES:
         raise InvalidInput(("path", "name"), f"figure must be one of {', '.join(FIGURE_NAMES)}")
     if name == "retest":
         result = retest(db, grid_id, sigma)
+    elif name == "curves":
+        result = curves(db, grid_id, band=band, runs=runs)
     else:
-        result = {"curves": curves, "end_values": stats}[name](db, grid_id)
+        result = stats(db, grid_id)
     return render_figure(name, result, fmt)
 
 
-def report(db: Database, grid_id: int, fmt: str = "markdown", base_url: str = "",
-           relative_figures: bool = False, sigma: float | None = None) -> str:
-    """The grid's report; figures link to the API, or to ``curves.png`` etc. beside the
-    report file (``relative_figures``, what ``nursery reproduce`` writes). The retest
-    section is the one of ``sigma`` (default the newest)."""
-    from service.analysis.report import report_html, report_markdown
+REPORT_FIGURES = ("curves", "end_values", "retest")
+#: How a report shows its figures: "embedded" as PNG data URIs (one file that travels
+#: alone), "relative" as links to ``curves.png`` etc. in the report's own folder.
+REPORT_FIGURE_MODES = ("embedded", "relative")
 
+
+def report(db: Database, grid_id: int, fmt: str = "markdown", figures: str | None = None,
+           sigma: float | None = None) -> str:
+    """The grid's report: its settings and provenance, then curves, end values and the
+    retest of ``sigma`` (default the newest). ``figures`` (default: "embedded" for HTML,
+    "relative" for Markdown) is one of :data:`REPORT_FIGURE_MODES`; no report links the
+    service, so a report keeps working when mailed, shared or read without a token."""
+    from service.analysis.figures import render_figure
+    from service.analysis.report import png_data_uri, report_html, report_markdown
+    from service.report_settings import report_settings
+
+    mode = figures or ("embedded" if fmt == "html" else "relative")
+    if mode not in REPORT_FIGURE_MODES:
+        raise InvalidInput(("query", "figures"),
+                           f"must be one of {', '.join(REPORT_FIGURE_MODES)}, got {mode!r}")
     with db.session(write=False) as s:
         title = f"Grid {grid_id}: {_grid_or_404(s, grid_id).name}"
-    names = ("curves", "end_values", "retest")
-    if relative_figures:
-        figs = {n: f"{n}.png" for n in names}
-    else:
-        figs = {n: f"{base_url}/api/v1/grids/{grid_id}/figures/{n}.png" for n in names}
     chosen = retest_selection(db, grid_id, sigma)
-    if chosen.sigma is not None and not relative_figures:
-        figs["retest"] += f"?sigma={chosen.sigma!r}"
-    args = (stats(db, grid_id), retest(db, grid_id, selection=chosen), figs)
-    kw = {"curves": curves(db, grid_id), "title": title}
+    results = {"curves": curves(db, grid_id), "end_values": stats(db, grid_id),
+               "retest": retest(db, grid_id, selection=chosen)}
+    if mode == "embedded":
+        figs = {n: png_data_uri(render_figure(n, results[n], "png")) for n in REPORT_FIGURES}
+    else:
+        figs = {n: f"{n}.png" for n in REPORT_FIGURES}
+    described = report_settings(db, grid_id, retest_sigma=chosen.sigma,
+                                retest_repeats=chosen.repeats, retest_sigmas=chosen.sigmas)
+    args = (results["end_values"], results["retest"], figs)
+    kw = {"curves": results["curves"], "title": title, "settings": described}
     return report_html(*args, **kw) if fmt == "html" else report_markdown(*args, **kw)

@@ -22,6 +22,7 @@ import yaml
 from api.cli.client import Client, ClientSettings
 from api.cli.errors import CliError, UsageError
 from api.cli.progress import format_seconds
+from service.analysis.numbers import format_number
 from service.bodies import RepeatedKey, load_unique_yaml
 
 API = "/api/v1"
@@ -103,10 +104,16 @@ def register(subs: argparse._SubParsersAction) -> None:
                    help="show the stored retest at this sigma (default: the newest)")
     p.add_argument("-f", "--format", choices=["table", "json"], default="table")
     p.set_defaults(handler=_retest)
-    p = client_parser("report", "the grid's report (Markdown, or HTML with --html)")
+    p = client_parser("report", "the grid's report: settings, provenance, tables, figures "
+                                "(Markdown, or HTML with --html)")
     p.add_argument("grid", type=int)
-    p.add_argument("--html", action="store_true")
-    p.add_argument("--out", help="write to this file instead of printing")
+    p.add_argument("--html", action="store_true",
+                   help="HTML (one styled page) instead of Markdown")
+    p.add_argument("--out", metavar="DIR|FILE",
+                   help="a folder: report.md (report.html with --html) and curves.png, "
+                        "end_values.png, retest.png beside it; FILE.md or FILE.html: that one "
+                        "file, the HTML with its figures inside (default: print it)")
+    p.add_argument("--sigma", type=float, help="the retest to show (default: the newest)")
     p.set_defaults(handler=_report)
 
 
@@ -173,7 +180,7 @@ def _grid_line(g: dict[str, Any], elapsed_rate: float | None = None) -> str:
 
 
 def _experiment_line(e: dict[str, Any]) -> str:
-    best = "-" if e["best_fitness"] is None else f"{e['best_fitness']:.3f}"
+    best = format_number(e["best_fitness"])
     reason = f"  {e['reason']}" if e.get("reason") else ""
     return (f"  exp {e['id']:>5} {e['body']:8} {e['controller']:13} {e['learner']:6} "
             f"run {e['run']:<3} {e['state']:9} [{_bar(e['trials_done'], e['trials_total'], 16)}]"
@@ -286,14 +293,17 @@ def _trials(args: argparse.Namespace) -> int:
     if args.format == "json":
         print(json.dumps(rows, indent=2))
         return 0
-    print(f"{'trial':>5} {'fitness':>10} {'d_dir':>8} {'d_dev':>8} {'track':>7} {'best':>10}")
+    print(f"{'trial':>5} {'fitness':>10} {'d_dir':>8} {'d_dev':>8} {'track':>7} {'best':>10} "
+          f"{'unstable':>8}")
     best = None
     for r in rows:
-        best = r["fitness"] if best is None else max(best, r["fitness"])
-        track = r.get("tracking_error")
-        track_text = "-" if track is None else f"{track:.3f}"
-        print(f"{r['number']:>5} {r['fitness']:>10.4f} {r['d_dir']:>8.3f} {r['d_dev']:>8.3f} "
-              f"{track_text:>7} {best:>10.4f}")
+        f = r.get("fitness")  # None: not stored (non-finite); best-so-far skips it
+        if f is not None:
+            best = f if best is None else max(best, f)
+        cells = [format_number(r.get(k)) for k in ("fitness", "d_dir", "d_dev", "tracking_error")]
+        # unstable: MuJoCo's bad-physics warnings in the trial (a dash: not counted then)
+        print(f"{r['number']:>5} {cells[0]:>10} {cells[1]:>8} {cells[2]:>8} {cells[3]:>7} "
+              f"{format_number(best):>10} {format_number(r.get('unstable')):>8}")
     return 0
 
 
@@ -426,16 +436,16 @@ def _retest_lines(grid: int, got: dict[str, Any]) -> list[str]:
                  f"{'repeats':>7} {'fitness':>9} {'noisy':>9} {'Δfitness':>9} "
                  f"{'Δd_dir':>8} {'Δd_dev':>8}")
 
-    def cell(v: float | None, width: int, digits: int) -> str:
-        return f"{'-':>{width}}" if v is None else f"{v:>{width}.{digits}f}"
+    def cell(v: float | None, width: int) -> str:
+        return f"{format_number(v):>{width}}"
 
     for e in exps:
         run = "-" if e["run"] is None else e["run"]
         lines.append(
             f"  {e['experiment_id']:>5} {e['body']:8} {e['controller']:13} {e['learner']:7} "
-            f"{run:>3} {e['replays']:>7} {cell(e['original']['fitness'], 9, 4)} "
-            f"{cell(e['noisy']['fitness'], 9, 4)} {cell(e['delta']['fitness'], 9, 4)} "
-            f"{cell(e['delta']['d_dir'], 8, 3)} {cell(e['delta']['d_dev'], 8, 3)}"
+            f"{run:>3} {e['replays']:>7} {cell(e['original']['fitness'], 9)} "
+            f"{cell(e['noisy']['fitness'], 9)} {cell(e['delta']['fitness'], 9)} "
+            f"{cell(e['delta']['d_dir'], 8)} {cell(e['delta']['d_dev'], 8)}"
         )
     return lines
 
@@ -468,12 +478,50 @@ def _retest(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The figures ``nursery report --out DIR`` writes beside the report.
+REPORT_FIGURES = ("curves", "end_values", "retest")
+#: ``nursery report --out FILE``: the suffixes that name one file (else: a folder).
+REPORT_SUFFIXES = {".md": "markdown", ".html": "html"}
+
+
 def _report(args: argparse.Namespace) -> int:
-    text = _client(args).get_text(f"{API}/grids/{args.grid}/report",
-                                  format="html" if args.html else "markdown")
-    if args.out:
-        Path(args.out).write_text(text)
-        print(f"wrote {args.out}")
-    else:
-        sys.stdout.write(text)
+    """Prints the report, or writes it: into a folder with its figures beside it
+    (relative links), or as one file (HTML: the figures inside as data URIs)."""
+    sigma = None if args.sigma is None else _sigma_arg("--sigma", args.sigma)
+    fmt = "html" if args.html else "markdown"
+    path = f"{API}/grids/{args.grid}/report"
+    if not args.out:
+        sys.stdout.write(_client(args).get_text(path, format=fmt, sigma=sigma))
+        return 0
+    out = Path(args.out)
+    one_file = REPORT_SUFFIXES.get(out.suffix.lower())
+    if one_file is not None:
+        if args.html and one_file != "html":
+            raise UsageError(f"--html writes HTML: name the file {out.stem}.html, "
+                             "or leave --html out")
+        if not out.parent.is_dir():
+            raise UsageError(f"no such folder: {out.parent}")
+        figures = "embedded" if one_file == "html" else "relative"
+        text = _client(args).get_text(path, format=one_file, figures=figures, sigma=sigma)
+        out.write_text(text, encoding="utf-8")
+        print(f"wrote {out}")
+        if one_file == "markdown":
+            print(f"note: {out.name} links curves.png, end_values.png and retest.png beside "
+                  "it; --out DIR writes them too", file=sys.stderr)
+        return 0
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out} is a file: give a folder, or a FILE.md or FILE.html")
+    client = _client(args)
+    text = client.get_text(path, format=fmt, figures="relative", sigma=sigma)
+    images = {
+        name: client.get_bytes(f"{API}/grids/{args.grid}/figures/{name}.png",
+                               sigma=sigma if name == "retest" else None)
+        for name in REPORT_FIGURES
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    for name, data in images.items():
+        (out / f"{name}.png").write_bytes(data)
+    report = out / ("report.html" if args.html else "report.md")
+    report.write_text(text, encoding="utf-8")
+    print(f"wrote {report} with {', '.join(f'{n}.png' for n in REPORT_FIGURES)} beside it")
     return 0

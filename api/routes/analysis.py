@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Query
 from fastapi.responses import HTMLResponse, PlainTextResponse, Response
 from pydantic import AliasChoices, BaseModel, ConfigDict, Field, StrictInt, field_validator
 
@@ -48,12 +48,25 @@ class RetestCreate(BaseModel):
 SigmaQuery = Annotated[float | None, Query(ge=0, le=1, allow_inf_nan=False)]
 
 
+# The bands of service.analysis.curves (BANDS), spelled out so that the routes need not
+# import the analysis (pandas, scipy) when the app starts.
+CurveBand = Literal["ci95", "se", "iqr", "none"]
+
+
 @router.get("/{grid_id}/curves")
 def get_curves(
-    grid_id: int, nursery: NurseryDep, kind: Literal["best", "raw"] = "best"
+    grid_id: int,
+    nursery: NurseryDep,
+    kind: Literal["best", "raw"] = "best",
+    band: CurveBand = "ci95",
+    runs: bool = False,
 ) -> dict:
-    """Mean best-so-far (or raw) fitness per trial and its 95% band, per condition."""
-    return grid_analysis.curves(nursery.db, grid_id, kind).to_dict()
+    """Best-so-far (or raw) fitness per trial, per condition: a centre line and a band
+    over runs. ``band=ci95``: the mean and its 95% t band (the default); ``se``: the
+    mean +- 1 SE; ``iqr``: the median and the 25th-75th percentile (``center`` says
+    which line); ``none``: the mean alone. ``runs=true`` adds each run's line
+    (``run_lines``)."""
+    return grid_analysis.curves(nursery.db, grid_id, kind, band, runs).to_dict()
 
 
 @router.get("/{grid_id}/stats")
@@ -105,10 +118,13 @@ def get_figure_file(
     ext: Literal["png", "svg"],
     nursery: NurseryDep,
     sigma: SigmaQuery = None,
+    band: CurveBand = "ci95",
+    runs: bool = False,
 ) -> Response:
     """The thesis' Figures 9-11 as files: ``curves.png``, ``end_values.svg``, ...;
-    ``retest`` shows one sigma (``?sigma=``, default the newest)."""
-    return get_figure(grid_id, name, nursery, ext, sigma)
+    ``retest`` shows one sigma (``?sigma=``, default the newest); ``curves`` takes the
+    curves' ``band`` and ``runs`` (the others ignore them)."""
+    return get_figure(grid_id, name, nursery, ext, sigma, band, runs)
 
 
 @router.get("/{grid_id}/figures/{name}")
@@ -118,8 +134,10 @@ def get_figure(
     nursery: NurseryDep,
     format: Literal["png", "svg"] = "png",  # noqa: A002
     sigma: SigmaQuery = None,
+    band: CurveBand = "ci95",
+    runs: bool = False,
 ) -> Response:
-    data = grid_analysis.figure(nursery.db, grid_id, name, format, sigma)
+    data = grid_analysis.figure(nursery.db, grid_id, name, format, sigma, band, runs)
     media = "image/png" if format == "png" else "image/svg+xml"
     return Response(data, media_type=media)
 
@@ -127,17 +145,17 @@ def get_figure(
 @router.get("/{grid_id}/report")
 def get_report(
     grid_id: int,
-    request: Request,
     nursery: NurseryDep,
     format: Literal["markdown", "html"] = "markdown",  # noqa: A002
-    figures: Literal["api", "relative"] = "api",
+    figures: Literal["embedded", "relative"] | None = None,
     sigma: SigmaQuery = None,
 ) -> Response:
-    """Markdown or HTML with the thesis' Tables 4 and 5 and the figures (linked to this
-    API, or ``figures=relative``: to ``curves.png`` etc. in the report's folder)."""
-    base = str(request.base_url).rstrip("/")
-    text = grid_analysis.report(nursery.db, grid_id, format, base_url=base,
-                                relative_figures=figures == "relative", sigma=sigma)
+    """Markdown or HTML: the grid's settings and provenance, the thesis' Tables 4 and 5
+    and the figures, ``figures=embedded`` as PNG data URIs (the HTML default: one file
+    that works when mailed) or ``figures=relative`` as links to ``curves.png``,
+    ``end_values.png`` and ``retest.png`` beside the report (the Markdown default). No
+    report links this service."""
+    text = grid_analysis.report(nursery.db, grid_id, format, figures=figures, sigma=sigma)
     if format == "html":
         return HTMLResponse(text)
     return PlainTextResponse(text, media_type="text/markdown")

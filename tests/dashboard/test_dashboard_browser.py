@@ -12,6 +12,7 @@ from pathlib import Path
 import httpx
 import pytest
 
+from service.analysis.numbers import format_number, format_p
 from tests.dashboard.conftest import MIXED_GRID, SCREENSHOTS, TINY_GRID, finished
 
 TRIALS = TINY_GRID["trials"]
@@ -53,10 +54,8 @@ def open_page(tab, service, hash_: str) -> None:
 
 
 def pvalue(p: float | None) -> str:
-    """The page's format of a p value (dom.js pValue)."""
-    if p is None:
-        return "–"
-    return "<0.001" if p < 0.001 else f"{p:.3f}"
+    """The page's format of a p value (dom.js pValue, as numbers.format_p)."""
+    return format_p(p)
 
 
 def rgb(hex_colour: str) -> str:
@@ -164,7 +163,7 @@ def test_grid_page_curves_stats_and_experiments(tab, service):
     assert f"mean (last {st['tracking_error']['last_trials']})" in track_head
     for i, group in enumerate(st["tracking_error"]["groups"]):
         row = tracking.nth(i).locator("td").all_inner_texts()
-        assert float(row[3]) == pytest.approx(group["all_trials"]["mean"], rel=1e-3)
+        assert row[3] == format_number(group["all_trials"]["mean"])
     assert "assumption checks" in page.locator("#grid-stats").inner_text()
     section_shot(page, "#grid-stats", "grid-stats")
 
@@ -204,8 +203,8 @@ def test_grid_page_curves_stats_and_experiments(tab, service):
     assert groups.count() == len(rt["delta_d_dir"]["groups"]) == 2
     d_dir_sel = '#grid-retest .retest-delta[data-delta="d_dir"]'
     assert "mean Δ D_dir" in header_of(page, f"{d_dir_sel} table.stats-groups")
-    shown = [float(groups.nth(i).locator("td").nth(3).inner_text()) for i in range(2)]
-    assert shown == pytest.approx([x["mean"] for x in rt["delta_d_dir"]["groups"]], rel=1e-3)
+    shown = [groups.nth(i).locator("td").nth(3).inner_text() for i in range(2)]
+    assert shown == [format_number(x["mean"]) for x in rt["delta_d_dir"]["groups"]]
     assert d_dir.locator("table.stats-per-body tbody tr").count() == 1
     assert "p (Holm)" in header_of(page, f"{d_dir_sel} table.stats-per-body")
     assert d_dir.locator("table.stats-grouped").count() == 1
@@ -335,6 +334,168 @@ def test_condition_labels_and_colours_match_the_figures(tab, service):
              if c[0] != "some_new_controller" and c[1] != "other"]
     assert len(set(known)) == len(known)  # no two known conditions share a colour
     assert js["servo"] == ["revolve (p 1.5)", "position", "position"]
+    tab.assert_clean()
+
+
+# Every trace of the first curves plot, in order, and what plotly's legend shows.
+CURVE_TRACES = """() => {
+    const el = document.querySelector('#grid-curves .js-plotly-plot');
+    return {
+        band: el.dataset.band, runs: el.dataset.runs, title: el.layout.title.text,
+        traces: el.data.map((t) => ({
+            role: t.meta.role, group: t.meta.group, center: t.meta.center || null,
+            run: t.meta.run === undefined ? null : t.meta.run,
+            experiment_id: t.meta.experiment_id === undefined ? null : t.meta.experiment_id,
+            y: Array.from(t.y), colour: t.line.color, width: t.line.width,
+            dash: t.line.dash || null, legend: t.showlegend !== false,
+            hover: t.hovertemplate || ''})),
+        legend: [...el.querySelectorAll('.legend .traces .legendtext')].map((e) => e.textContent),
+    };
+}"""
+
+
+def _curves_show(page, band: str, runs: bool, kind: str = "best") -> dict:
+    """Waits until the curves plot shows ``band`` (and run lines or not), returns it."""
+    page.wait_for_function(
+        """([band, runs, kind]) => {
+            const el = document.querySelector('#grid-curves .js-plotly-plot');
+            if (!el || !el.data || el.dataset.band !== band) return false;
+            if (el.dataset.runs !== (runs ? 'yes' : 'no')) return false;
+            const raw = el.layout.title.text.includes('each trial');
+            return raw === (kind === 'raw') && el.data.some((t) => t.meta.role === 'mean');
+        }""",
+        arg=[band, runs, kind],
+        timeout=WAIT_MS,
+    )
+    return page.evaluate(CURVE_TRACES)
+
+
+def test_grid_page_curve_band_and_runs_toggles(tab, service):
+    """The band selector and the runs checkbox reload the curves with ?band=&runs=: the
+    plot then draws the centre line the endpoint gives (the median for IQR), its band
+    (none for "none"), and each run as a thin translucent line in its condition's colour,
+    out of the legend, named on hover; the choice holds over the kind toggle and over
+    the reload of a running grid."""
+    from service.analysis.labels import condition_colour
+
+    g = service.mixed
+    gid = g["id"]
+    open_page(tab, service, f"#/grids/{gid}")
+    page = tab.page
+
+    def api(**params) -> dict:
+        return service.client.get(f"/api/v1/grids/{gid}/curves", params=params).json()
+
+    def by_group(curves: list[dict]) -> dict[str, dict]:
+        return {f"{c['controller']}/{c['learner']}/{c['variant'] or ''}": c for c in curves}
+
+    # the default: 95 % t band, no run lines
+    shown = _curves_show(page, "ci95", False)
+    assert page.locator("#grid-curves select.curves-band").input_value() == "ci95"
+    assert not page.locator("#grid-curves input.curves-runs").is_checked()
+    assert [t["role"] for t in shown["traces"]] == ["upper", "lower", "mean"] * 2
+    assert "mean ± 95 % t-CI over runs, 2 runs" in shown["title"]
+
+    # IQR: the median and the quartiles, as the endpoint gives them
+    page.select_option("#grid-curves select.curves-band", "iqr")
+    shown = _curves_show(page, "iqr", False)
+    want = by_group(api(band="iqr")["curves"])
+    assert [t["role"] for t in shown["traces"]] == ["upper", "lower", "mean"] * 2
+    for t in shown["traces"]:
+        c = want[t["group"]]
+        if t["role"] == "mean":
+            assert t["center"] == "median" and "median" in t["hover"]
+            assert t["y"] == pytest.approx(c["center_values"])
+        else:
+            assert t["y"] == pytest.approx(c[t["role"]])
+    assert "median, IQR" in shown["title"]
+
+    # runs: one thin translucent line per run in the condition's colour, not in the
+    # legend; the legend still names each condition (controller, learner) once
+    page.check("#grid-curves input.curves-runs")
+    shown = _curves_show(page, "iqr", True)
+    want = by_group(api(band="iqr", runs="true")["curves"])
+    assert [t["role"] for t in shown["traces"]] == ["run", "run", "upper", "lower", "mean"] * 2
+    runs = [t for t in shown["traces"] if t["role"] == "run"]
+    for t in runs:
+        c = want[t["group"]]
+        line = next(x for x in c["run_lines"] if x["run"] == t["run"])
+        assert t["y"] == pytest.approx(line["values"])
+        assert t["experiment_id"] == line["experiment_id"]
+        assert not t["legend"] and t["width"] <= 1
+        r, gr, b = (int(condition_colour((c["controller"], c["learner"]))[i : i + 2], 16)
+                    for i in (1, 3, 5))
+        assert t["colour"] == f"rgba({r},{gr},{b},0.4)"
+        assert f"run {t['run']} (experiment #{t['experiment_id']})" in t["hover"]
+    assert sorted((t["group"], t["run"]) for t in runs) == sorted(
+        (grp, x["run"]) for grp, c in want.items() for x in c["run_lines"])
+    assert shown["legend"] == ["P feedback (bo)", "P feedback (random)"]
+    means = [t for t in shown["traces"] if t["role"] == "mean"]
+    assert [t["dash"] for t in means] == ["solid", "dash"]
+    assert "each run on its own" in page.locator("#grid-curves .curves-foot").inner_text()
+    # hovering a run's line names the run and its experiment
+    first = runs[0]
+    page.evaluate(
+        """(i) => window.Plotly.Fx.hover(
+            document.querySelector('#grid-curves .js-plotly-plot'),
+            [{curveNumber: i, pointNumber: 1}])""",
+        shown["traces"].index(first),
+    )
+    hover = page.locator("#grid-curves .hovertext").first
+    hover.wait_for(timeout=WAIT_MS)
+    assert f"run {first['run']} (experiment #{first['experiment_id']})" in hover.text_content()
+    section_shot(page, "#grid-curves", "grid-curves-iqr-runs")
+
+    # SE, then no band: the mean alone, the run lines kept
+    page.select_option("#grid-curves select.curves-band", "se")
+    shown = _curves_show(page, "se", True)
+    want = by_group(api(band="se")["curves"])
+    for t in shown["traces"]:
+        if t["role"] in ("upper", "lower"):
+            assert t["y"] == pytest.approx(want[t["group"]][t["role"]])
+    page.select_option("#grid-curves select.curves-band", "none")
+    shown = _curves_show(page, "none", True)
+    assert [t["role"] for t in shown["traces"]] == ["run", "run", "mean"] * 2
+    assert all(t["center"] == "mean" for t in shown["traces"] if t["role"] == "mean")
+
+    # the kind toggle keeps band and runs
+    page.click('#grid-curves button[data-kind="raw"]')
+    shown = _curves_show(page, "none", True, kind="raw")
+    raw = by_group(api(kind="raw", band="none", runs="true")["curves"])
+    for t in shown["traces"]:
+        if t["role"] == "run":
+            line = next(x for x in raw[t["group"]]["run_lines"] if x["run"] == t["run"])
+            assert t["y"] == pytest.approx(line["values"])
+
+    # ... and so does the reload of a running grid (every 10 s while its progress moves):
+    # the page is told the grid runs, with a new trial at each poll
+    polls = {"n": 0}
+
+    def running(route) -> None:
+        resp = route.fetch()
+        grid = resp.json()
+        polls["n"] += 1
+        grid["states"] = {**grid["states"], "running": 1}
+        grid["trials_done"] = grid["trials_done"] + polls["n"]
+        route.fulfill(response=resp, json=grid)
+
+    page.route(f"**/api/v1/grids/{gid}", running)
+    with page.expect_request(lambda req: f"/grids/{gid}/curves?" in req.url,
+                             timeout=30_000) as reload:
+        pass
+    assert "band=none" in reload.value.url and "runs=true" in reload.value.url
+    assert "kind=raw" in reload.value.url
+    page.unroute(f"**/api/v1/grids/{gid}", running)
+    shown = _curves_show(page, "none", True, kind="raw")
+    assert page.locator("#grid-curves select.curves-band").input_value() == "none"
+    assert page.locator("#grid-curves input.curves-runs").is_checked()
+
+    # back to the default and no run lines
+    page.select_option("#grid-curves select.curves-band", "ci95")
+    page.uncheck("#grid-curves input.curves-runs")
+    page.click('#grid-curves button[data-kind="best"]')
+    shown = _curves_show(page, "ci95", False)
+    assert [t["role"] for t in shown["traces"]] == ["upper", "lower", "mean"] * 2
     tab.assert_clean()
 
 
