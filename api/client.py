@@ -370,8 +370,10 @@ class Client:
     # ----------------------------------------------------------------- analysis
 
     def curves(self, grid: int, kind: str = "best", **params: Any) -> dict[str, Any]:
-        """Learning curves per condition: mean best-so-far (``kind="best"``) or raw
-        fitness per trial and its 95% band; ``params`` go to the query as they are."""
+        """Learning curves per condition: best-so-far (``kind="best"``) or raw fitness
+        per trial; ``band="ci95"|"se"|"iqr"|"none"`` (the 95 % t band by default; iqr
+        draws the median) and ``runs=True`` (every run's own line) go to the query, as
+        any other ``params``."""
         return self.get(f"{API}/grids/{int(grid)}/curves", kind=kind, **params)
 
     def stats(self, grid: int, complete_only: bool = False) -> dict[str, Any]:
@@ -422,8 +424,9 @@ class Client:
                         truncate="true" if truncate else None, kind=kind)
 
     def report(self, grid: int, html: bool = False, sigma: float | None = None) -> str:
-        """The grid's report as Markdown (or HTML): the thesis' Tables 4 and 5, with the
-        figures linked to this service; the retest at ``sigma`` (default the newest)."""
+        """The grid's report as Markdown (or HTML): its settings and provenance, then the
+        thesis' Tables 4 and 5; HTML embeds the figures, Markdown links ``curves.png``
+        etc. beside it; the retest at ``sigma`` (default the newest)."""
         return self.get_text(f"{API}/grids/{int(grid)}/report",
                              format="html" if html else "markdown", sigma=sigma)
 

@@ -94,7 +94,7 @@ function retestExperiments(exps) {
       num(pick(e.original, m)),
       num(pick(e.noisy, m)),
       num(pick(e.delta, m)),
-      num(pick(e.relative_delta, m), 3),
+      num(pick(e.relative_delta, m)),
     ]),
   ]);
   return h(
@@ -147,6 +147,12 @@ export function gridView(root, id) {
     if (await hasRoute("/grids/{}/report")) {
       items.push(downloadButton("report.md", `/grids/${id}/report?format=markdown`, `grid-${id}-report.md`));
       items.push(downloadButton("report.html", `/grids/${id}/report?format=html`, `grid-${id}-report.html`));
+    }
+    if (await hasRoute("/grids/{}/trials")) {
+      // one row per trial, every metric and named CPG parameter: for pandas or R
+      for (const fmt of ["csv", "parquet"]) {
+        items.push(downloadButton(`trials.${fmt}`, `/grids/${id}/trials?format=${fmt}`, `grid-${id}-trials.${fmt}`));
+      }
     }
     if (items.length) files.append(h("span", { class: "files-label" }, "Figures and report:"), ...items);
   })();
