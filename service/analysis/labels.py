@@ -95,7 +95,7 @@ def _hue_shift(colour: str, turns: float) -> str:
 
 #: Hue steps of the variants after the first, in turns of the colour wheel: small
 #: enough that a variant keeps its controller's colour family, alternating in sign.
-VARIANT_HUE_STEPS = (0.0, 0.07, -0.07, 0.14, -0.14, 0.21, -0.21)
+VARIANT_HUE_STEPS = (0.0, 0.045, -0.045, 0.09, -0.09, 0.135, -0.135)
 
 
 def condition_colour(condition: Condition | tuple[str, str], variant_index: int = 0) -> str:

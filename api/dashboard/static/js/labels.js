@@ -86,7 +86,7 @@ export function shade(colour, amount) {
 }
 
 // Hue steps of the variants after the first, in turns of the colour wheel.
-const VARIANT_HUE_STEPS = [0.0, 0.07, -0.07, 0.14, -0.14, 0.21, -0.21];
+const VARIANT_HUE_STEPS = [0.0, 0.045, -0.045, 0.09, -0.09, 0.135, -0.135];
 
 function rgbToHls(r, g, b) {
   const max = Math.max(r, g, b);
