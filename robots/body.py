@@ -10,8 +10,12 @@ under their slot names::
       front: {type: hinge, rotation: 90, front: {type: brick, rotation: -90}}
 
 Validation names the offending module by its path (``core.front.front``) and never
-returns a half-built body. The CPG topology (hinge cells, neighbour pairs) is derived
-here because it is a property of the lattice, not of the physics.
+returns a half-built body. A body has at most :data:`MAX_BODY_MODULES` modules (a caller
+may allow up to :data:`MAX_BODY_MODULES_CEILING`), none more than
+:data:`MAX_BODY_DEPTH` modules from the core, and at most :data:`MAX_HINGES` hinges;
+all are checked while the tree is read, before anything is built from it. The CPG
+topology (hinge cells, neighbour pairs) is derived here because it is a property of the
+lattice, not of the physics.
 """
 
 from __future__ import annotations
@@ -25,10 +29,17 @@ from typing import Any
 import yaml
 
 from robots.modules import CORE, MODULE_TYPES, ModuleType
-from robots.yamlsafe import RepeatedKey, load_unique_yaml
+from robots.yamlsafe import RepeatedKey, YamlTooLarge, load_unique_yaml
 
 MAX_HINGES = 64
 """The most hinges a body may have (the controllers' networks grow with k^2)."""
+MAX_BODY_MODULES = 256
+"""The most modules (the core included) a body may have unless a caller allows more."""
+MAX_BODY_MODULES_CEILING = 1024
+"""The most modules any caller may allow (the service's ``NURSERY_MAX_BODY_MODULES``)."""
+MAX_BODY_DEPTH = 128
+"""The most modules on the path from the core to any module (the core not counted):
+deeper trees would nest MuJoCo's model past what its XML reader takes."""
 
 _DIRECTIONS = ((1, 0), (0, 1), (-1, 0), (0, -1))
 _MODULE_KEYS = {"type", "rotation"}
@@ -157,25 +168,47 @@ class Body:
         }
 
 
-def parse_body_yaml(text: str, default_name: str = "custom") -> Body:
+def parse_body_yaml(
+    text: str, default_name: str = "custom", *, max_modules: int = MAX_BODY_MODULES
+) -> Body:
     """Parse and validate a body file's text.
+
+    Args:
+        text: the YAML (at most :data:`robots.yamlsafe.MAX_YAML_CHARS` characters, its
+            aliases bounded as :func:`robots.yamlsafe.load_unique_yaml` says).
+        default_name: the name of a body whose file names none.
+        max_modules: the most modules allowed (at most :data:`MAX_BODY_MODULES_CEILING`).
 
     Raises:
         BodyError: naming the offending module's path, or ``file`` if the YAML is
-            malformed.
+            malformed or too large.
     """
     try:
         data = load_unique_yaml(text)
     except RepeatedKey as exc:
         raise BodyError("file", f"{exc}: a reused slot") from None
+    except YamlTooLarge as exc:
+        raise BodyError("file", str(exc)) from None
     except yaml.YAMLError as exc:
         raise BodyError("file", f"malformed YAML: {' '.join(str(exc).split())}") from None
-    body = parse_body(data, default_name=default_name)
+    body = parse_body(data, default_name=default_name, max_modules=max_modules)
     return Body(body.name, body.modules, body.description, source=text)
 
 
-def parse_body(data: Any, default_name: str = "custom") -> Body:
-    """Validate a body given as plain data (the parsed YAML mapping)."""
+def parse_body(
+    data: Any, default_name: str = "custom", *, max_modules: int = MAX_BODY_MODULES
+) -> Body:
+    """Validate a body given as plain data (the parsed YAML mapping).
+
+    Raises:
+        BodyError: as :func:`parse_body_yaml`; more than ``max_modules`` modules or a
+            module deeper than :data:`MAX_BODY_DEPTH` is refused as soon as it is read.
+        ValueError: ``max_modules`` is not an integer in 1..MAX_BODY_MODULES_CEILING.
+    """
+    if (isinstance(max_modules, bool) or not isinstance(max_modules, int)
+            or not 1 <= max_modules <= MAX_BODY_MODULES_CEILING):
+        raise ValueError(f"max_modules must be an integer in 1..{MAX_BODY_MODULES_CEILING}, "
+                         f"got {max_modules!r}")
     if not isinstance(data, dict):
         raise BodyError("file", "a body file must be a mapping with a 'core' key")
     unknown = set(data) - {"name", "description", "core"}
@@ -185,6 +218,11 @@ def parse_body(data: Any, default_name: str = "custom") -> Body:
     if not isinstance(name, str | int) or not str(name).strip():
         raise BodyError("file", "'name' must be a non-empty string")
     name = str(name)
+    description = data.get("description", "")
+    if description is None:
+        description = ""
+    if isinstance(description, bool) or not isinstance(description, str | int | float):
+        raise BodyError("file", "'description' must be text")
     if "core" not in data:
         raise BodyError("file", "missing 'core': every body grows from one core")
     core = data["core"]
@@ -196,9 +234,9 @@ def parse_body(data: Any, default_name: str = "custom") -> Body:
         raise BodyError("core", f"the root module must be the core, not {core['type']!r}")
     if "rotation" in core:
         raise BodyError("core", "the core cannot be rotated")
-    builder = _Builder()
-    builder.place(core, CORE, "core", parent=None, slot=None, rotation=0)
-    body = Body(name=name, modules=builder.frozen(), description=str(data.get("description", "")))
+    builder = _Builder(max_modules)
+    builder.place(core, CORE, "core", parent=None, slot=None, rotation=0, depth=0)
+    body = Body(name=name, modules=builder.frozen(), description=str(description))
     if body.hinge_count == 0:
         raise BodyError("core", "the body has no hinge: nothing could move it")
     if body.hinge_count > MAX_HINGES:
@@ -207,11 +245,13 @@ def parse_body(data: Any, default_name: str = "custom") -> Body:
 
 
 class _Builder:
-    """Walks the tree depth-first, placing each module on the lattice."""
+    """Walks the tree depth-first, placing each module on the lattice; refuses the
+    module past ``max_modules`` and any module deeper than :data:`MAX_BODY_DEPTH`."""
 
-    def __init__(self) -> None:
+    def __init__(self, max_modules: int = MAX_BODY_MODULES) -> None:
         self.nodes: list[dict[str, Any]] = []
         self.cells: dict[tuple[int, int], str] = {}
+        self.max_modules = max_modules
 
     def place(
         self,
@@ -221,7 +261,14 @@ class _Builder:
         parent: int | None,
         slot: str | None,
         rotation: int,
+        depth: int,
     ) -> int:
+        if len(self.nodes) >= self.max_modules:
+            raise BodyError(_short(path), f"more than {self.max_modules} modules; a body may "
+                                          f"have at most {self.max_modules}")
+        if depth > MAX_BODY_DEPTH:
+            raise BodyError(_short(path), f"{depth} modules from the core; a module may be at "
+                                          f"most {MAX_BODY_DEPTH} deep")
         if parent is None:
             cell, heading, roll = (0, 0), 0, 0
         else:
@@ -258,12 +305,20 @@ class _Builder:
                     f"slot {key!r} of a brick turned {roll} degrees points out of the lattice "
                     "plane",
                 )
-            cindex = self.place(cspec, ctype, child_path, index, key, crot)
+            cindex = self.place(cspec, ctype, child_path, index, key, crot, depth + 1)
             self.nodes[index]["children"].append(cindex)
         return index
 
     def frozen(self) -> tuple[ModuleNode, ...]:
         return tuple(ModuleNode(**{**n, "children": tuple(n["children"])}) for n in self.nodes)
+
+
+def _short(path: str, keep: int = 3) -> str:
+    """A long module path with its middle elided: ``core.front.(120 more).front``."""
+    parts = path.split(".")
+    if len(parts) <= 2 * keep + 1:
+        return path
+    return ".".join([*parts[:keep], f"({len(parts) - 2 * keep} more)", *parts[-keep:]])
 
 
 def mtype_slot_turns(parent: dict[str, Any], slot: str | None) -> int:

@@ -53,6 +53,9 @@ moves at the commanded speed (lag 0.009 s x speed; the simulator it emulates enf
 the speed as a constraint), soft enough to stay stable at the 5 ms timestep."""
 SERVO_OPTION_KEYS = {"position": ("kp",), "revolve": ("p",)}
 """The options a user may set per servo model (``servo_options`` of an experiment)."""
+SERVO_OPTION_RANGES = {"kp": (0.01, 100.0), "p": (0.01, 100.0)}
+"""The closed range of each servo option: ``kp`` in N*m/rad (the torque limit caps what
+it can do: at 100 an error of 0.01 rad already gives the stall torque), ``p`` in 1/s."""
 
 
 @dataclass(frozen=True)
@@ -85,7 +88,7 @@ class ServoParams:
 
         Raises:
             ValueError: an unknown model, an option the model does not have, or a
-                gain that is not a positive finite number.
+                gain that is not a number in its :data:`SERVO_OPTION_RANGES` range.
         """
         if model not in SERVO_MODELS:
             raise ValueError(f"servo must be one of {SERVO_MODELS}, got {model!r}")
@@ -96,9 +99,11 @@ class ServoParams:
             raise ValueError(
                 f"unknown servo_options {bad} for servo {model!r}; known: {list(known)}")
         for key, value in options.items():
+            lo, hi = SERVO_OPTION_RANGES[key]
             if (not isinstance(value, int | float) or isinstance(value, bool)
-                    or not math.isfinite(value) or value <= 0):
-                raise ValueError(f"servo_options.{key} must be a positive number, got {value!r}")
+                    or not math.isfinite(value) or not lo <= value <= hi):
+                raise ValueError(
+                    f"servo_options.{key} must be a number in [{lo:g}, {hi:g}], got {value!r}")
         if model == "position":
             return cls(model=model, kp=float(options.get("kp", cls.kp)))
         return cls(model=model, kp=REVOLVE_FOLLOWER_KP,

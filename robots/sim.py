@@ -4,11 +4,19 @@ A ``Simulation`` owns one MuJoCo model and data for one body. ``step`` writes th
 servo targets once and advances MuJoCo one control period with ``mj_step(..., nstep)``
 (zero-order hold). ``reset`` puts the body back into the same settled state, bit for
 bit, so equal commands give equal trajectories.
+
+Unstable physics is counted, not hidden: MuJoCo flags a NaN, infinite or huge position,
+velocity or acceleration (and a NaN command), resets the state and goes on. After each
+control period the simulation adds those flags to :attr:`Simulation.unstable`, which a
+trial reports (0 normally). MuJoCo's warning text goes to the ``robots.mujoco`` logger
+(see :func:`route_mujoco_warnings`), never to a ``MUJOCO_LOG.TXT`` in the working folder.
 """
 
 from __future__ import annotations
 
+import logging
 import math
+import threading
 from dataclasses import dataclass
 
 import mujoco
@@ -20,6 +28,47 @@ from robots.mjcf import PhysicsParams, build_mjcf, hinge_joint_name
 
 SETTLE_SECONDS = 1.0
 """Time the body is left under zero command before a trial starts, s."""
+
+UNSTABLE_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADCTRL,
+)
+"""MuJoCo's warnings of bad physics: NaN, Inf or huge qpos, qvel or qacc (each followed
+by MuJoCo resetting the state), and a NaN command (set to zero)."""
+LOUD_MUJOCO_WARNINGS = 20
+"""MuJoCo warnings a process logs at WARNING level; later ones at DEBUG (an unstable
+trial can raise one every physics step; its count is in the trial record)."""
+
+_log = logging.getLogger("robots.mujoco")
+_warnings_seen = 0
+_route_lock = threading.Lock()
+
+
+def _log_mujoco_warning(message: str) -> None:
+    global _warnings_seen
+    try:
+        _warnings_seen += 1
+        if _warnings_seen < LOUD_MUJOCO_WARNINGS:
+            _log.warning("MuJoCo: %s", message)
+        elif _warnings_seen == LOUD_MUJOCO_WARNINGS:
+            _log.warning("MuJoCo: %s (further MuJoCo warnings at DEBUG level)", message)
+        else:
+            _log.debug("MuJoCo: %s", message)
+    except Exception:  # noqa: BLE001 - a warning must never break the physics
+        pass
+
+
+def route_mujoco_warnings() -> None:
+    """Send MuJoCo's warnings to the ``robots.mujoco`` logger (process-wide, once).
+
+    Without a handler MuJoCo prints each warning and appends it to ``MUJOCO_LOG.TXT``
+    in the working folder. A handler someone else installed is left in place.
+    """
+    with _route_lock:
+        if mujoco.get_mju_user_warning() is None:
+            mujoco.set_mju_user_warning(_log_mujoco_warning)
 
 
 @dataclass(frozen=True)
@@ -36,6 +85,12 @@ class TrialOutcome:
 
 class Simulation:
     """A body in MuJoCo, driven by normalised servo commands.
+
+    Attributes:
+        unstable: MuJoCo's bad-physics warnings (:data:`UNSTABLE_WARNINGS`) since the
+            last :meth:`reset`, plus those of settling the body; read after every control
+            period. A reset by MuJoCo clears its own counters, so several blow-ups within
+            one period can count once.
 
     Args:
         body: the robot.
@@ -71,8 +126,13 @@ class Simulation:
         self.body = body
         self.control_period = control_period
         self.nstep = int(round(nstep))
+        route_mujoco_warnings()
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(body, self.physics))
         self.data = mujoco.MjData(self.model)
+        self._warning_count = self.data.warning.number  # a view into mjData
+        self._bad = np.array([int(w) for w in UNSTABLE_WARNINGS])
+        self.unstable = 0
+        self.settle_unstable = 0
         k = body.hinge_count
         self.k = k
         joints = [self.model.joint(hinge_joint_name(i)) for i in range(k)]
@@ -101,6 +161,7 @@ class Simulation:
         if self._settled is None:
             mujoco.mj_resetData(self.model, self.data)
             self.data.ctrl[:] = 0.0
+            self.unstable = 0
             if self._velocity_servo:
                 # A velocity servo holds zero angle only through its control law.
                 for _ in range(int(round(SETTLE_SECONDS / self.control_period))):
@@ -108,6 +169,8 @@ class Simulation:
             else:
                 settle = int(round(SETTLE_SECONDS / self.physics.timestep))
                 mujoco.mj_step(self.model, self.data, settle)
+                self._count_warnings()
+            self.settle_unstable = self.unstable
             size = mujoco.mj_stateSize(self.model, self._state_spec)
             self._settled = np.empty(size)
             mujoco.mj_getState(self.model, self.data, self._settled, self._state_spec)
@@ -120,6 +183,7 @@ class Simulation:
         self._last_xy = self.start_position[:2].copy()
         self.path_length = 0.0
         self.last_command = np.zeros(self.k)
+        self.unstable = self.settle_unstable
 
     def step(self, command: np.ndarray) -> None:
         """Hold one normalised command (k,) in [-1, 1] for one control period."""
@@ -139,6 +203,15 @@ class Simulation:
         """Write the servo targets for normalised command ``u`` and run one period."""
         self.write_targets(u)
         mujoco.mj_step(self.model, self.data, self.nstep)
+        self._count_warnings()
+
+    def _count_warnings(self) -> None:
+        """Move MuJoCo's bad-physics warning counts into :attr:`unstable`."""
+        counts = self._warning_count
+        n = int(counts[self._bad].sum())
+        if n:
+            self.unstable += n
+            counts[self._bad] = 0
 
     def write_targets(self, u: np.ndarray) -> None:
         """Write the servo targets of normalised command ``u`` (no noise, no clipping).

@@ -8,15 +8,24 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from robots.body import Body, BodyError, builtin_body_names, load_body, parse_body_yaml
+from robots.body import (
+    MAX_BODY_MODULES,
+    MAX_BODY_MODULES_CEILING,
+    Body,
+    BodyError,
+    builtin_body_names,
+    load_body,
+    parse_body_yaml,
+)
 from robots.mjcf import build_mjcf, mjcf_hash
 from robots.sim import Simulation
-from robots.yamlsafe import RepeatedKey, load_unique_yaml
+from robots.yamlsafe import RepeatedKey, YamlTooLarge, load_unique_yaml
 
 __all__ = [
     "Body",
     "BodyError",
     "RepeatedKey",
+    "YamlTooLarge",
     "body_from",
     "body_mjcf",
     "builtin_body_names",
@@ -29,9 +38,11 @@ __all__ = [
 
 
 def body_from(name: str, yaml_text: str | None = None) -> Body:
-    """A builtin body by name, a body file by path, or a custom body from its YAML text."""
+    """A builtin body by name, a body file by path, or a custom body from its YAML text
+    (a stored body's or an experiment's: held to :data:`MAX_BODY_MODULES_CEILING`, the
+    cap a new body was checked against when it was added)."""
     if yaml_text is not None:
-        return parse_body_yaml(yaml_text, default_name=name)
+        return parse_body_yaml(yaml_text, default_name=name, max_modules=MAX_BODY_MODULES_CEILING)
     return load_body(name)
 
 
@@ -57,9 +68,12 @@ def body_mjcf(body: Body) -> str:
     return build_mjcf(body)
 
 
-def validate_body_text(text: str, default_name: str = "custom") -> Body:
-    """Parse and validate a body file; raises BodyError naming the offending module."""
-    return parse_body_yaml(text, default_name=default_name)
+def validate_body_text(
+    text: str, default_name: str = "custom", *, max_modules: int = MAX_BODY_MODULES
+) -> Body:
+    """Parse and validate a new body file (at most ``max_modules`` modules); raises
+    BodyError naming the offending module."""
+    return parse_body_yaml(text, default_name=default_name, max_modules=max_modules)
 
 
 def render_body_png(body: Body, width: int = 640, height: int = 480) -> bytes:

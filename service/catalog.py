@@ -11,12 +11,21 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from db import store
-from robots.body import Body, BodyError, builtin_body_names, load_body, parse_body_yaml
+from robots.body import (
+    MAX_BODY_MODULES,
+    MAX_BODY_MODULES_CEILING,
+    Body,
+    BodyError,
+    builtin_body_names,
+    load_body,
+    parse_body_yaml,
+)
 from robots.mjcf import mjcf_hash
 from service import bodies
 from service.errors import InvalidInput, NotFound, RenderUnavailable
 
-BODY_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+#: A custom body's name, matched whole (``\Z``: a trailing newline is no part of a name).
+BODY_NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}\Z")
 
 
 def controller_names() -> tuple[str, ...]:
@@ -68,7 +77,8 @@ def resolve_body(session: Session, name: str) -> ResolvedBody | None:
     row = store.get_body(session, name)
     if row is None:
         return None
-    body = parse_body_yaml(row.yaml_text, default_name=name)
+    # Stored bodies passed the cap in force when they were added.
+    body = parse_body_yaml(row.yaml_text, default_name=name, max_modules=MAX_BODY_MODULES_CEILING)
     return ResolvedBody(
         name=name,
         body=body,
@@ -108,21 +118,27 @@ def get_body(session: Session, name: str) -> dict[str, Any]:
     return describe(resolved, detail=True)
 
 
-def add_body(session: Session, name: str, yaml_text: str) -> dict[str, Any]:
+def add_body(
+    session: Session, name: str, yaml_text: str, *, max_modules: int = MAX_BODY_MODULES
+) -> dict[str, Any]:
     """Validates a custom body and stores it.
+
+    Args:
+        max_modules: the most modules a body may have (``Settings.max_body_modules``).
 
     Raises:
         InvalidInput: a bad name, a taken name, or a body that cannot be built
-            (the message names the offending module path).
+            (the message names the offending module path), has more than
+            ``max_modules`` modules or is too large a YAML text.
     """
-    if not BODY_NAME_RE.match(name or ""):
+    if not isinstance(name, str) or not BODY_NAME_RE.match(name):
         raise InvalidInput(
             ("body", "name"), "must be 1-64 letters, digits, '_', '.' or '-', starting alnum"
         )
     if name in builtin_names() or store.get_body(session, name) is not None:
         raise InvalidInput(("body", "name"), f"a body named {name!r} exists already")
     try:
-        body = bodies.validate_body_text(yaml_text, default_name=name)
+        body = bodies.validate_body_text(yaml_text, default_name=name, max_modules=max_modules)
         digest = mjcf_hash(body)
         bodies.describe_body(body)  # the body must also build and settle in the simulator
     except BodyError as exc:

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from robots.body import Body, load_body, parse_body_yaml
+from robots.body import MAX_BODY_MODULES_CEILING, Body, load_body, parse_body_yaml
 from robots.mjcf import mjcf_hash
 from robots.modules import HINGE_MAX_SPEED, HINGE_RANGE
 from robots.sim import Simulation
@@ -39,9 +39,14 @@ HistoryItem = TrialRecord | tuple[Sequence[float], float] | Mapping[str, Any]
 
 
 def load_spec_body(spec: ExperimentSpec) -> Body:
-    """The spec's body: ``body_yaml`` text if given, else the builtin name or path."""
+    """The spec's body: ``body_yaml`` text if given, else the builtin name or path.
+
+    ``body_yaml`` is a stored body's (checked against the service's module cap when it
+    was added), so it is held here only to :data:`MAX_BODY_MODULES_CEILING`.
+    """
     if spec.body_yaml is not None:
-        return parse_body_yaml(spec.body_yaml, default_name=spec.body or "custom")
+        return parse_body_yaml(spec.body_yaml, default_name=spec.body or "custom",
+                               max_modules=MAX_BODY_MODULES_CEILING)
     return load_body(spec.body)
 
 
@@ -57,6 +62,7 @@ class TrialResult:
     wall_controller: float
     noise_std: float
     noise_mean: float
+    unstable: int = 0
 
 
 class ExperimentContext:
@@ -196,6 +202,7 @@ class ExperimentContext:
             wall_controller=t_ctrl,
             noise_std=float(np.sqrt(max(nsq / n - mean * mean, 0.0))),
             noise_mean=mean,
+            unstable=int(sim.unstable),
         )
 
 
@@ -331,6 +338,7 @@ def _generate(ctx: ExperimentContext, xs: list, ys: list) -> Iterator[TrialRecor
             wall_physics=res.wall_physics,
             wall_controller=res.wall_controller,
             wall_learner=wall_learner,
+            unstable=res.unstable,
             checkpoint=ctx.save(number),
         )
         xs.append(np.asarray(record.params))
@@ -381,5 +389,5 @@ def replay_trial(
         tracking_error=res.tracking_error, prediction_error=res.prediction_error,
         saturation=res.saturation, noise_sigma=float(noise_sigma),
         noise_seed=int(noise_seed), applied_noise_std=res.noise_std,
-        applied_noise_mean=res.noise_mean,
+        applied_noise_mean=res.noise_mean, unstable=res.unstable,
     )

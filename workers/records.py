@@ -25,6 +25,10 @@ class TrialRecord:
         wall_physics: seconds spent in MuJoCo (reset, steps, reading the state).
         wall_controller: seconds spent in the controller (commands and learning).
         wall_learner: seconds the learner took to propose ``params``.
+        unstable: MuJoCo's bad-physics warnings during the trial (NaN, Inf or huge
+            position, velocity or acceleration, each followed by MuJoCo resetting the
+            state, or a NaN command; :attr:`robots.sim.Simulation.unstable`): 0 normally.
+            The fitness of an unstable trial is still recorded; read it with this flag.
         checkpoint: the controller state after this trial (resume at ``number + 1``).
     """
 
@@ -42,6 +46,7 @@ class TrialRecord:
     wall_physics: float
     wall_controller: float
     wall_learner: float
+    unstable: int = 0
     checkpoint: bytes = field(default=b"", repr=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -70,6 +75,7 @@ class ReplayResult:
         applied_noise_std: std of (applied - commanded) over all steps and hinges
             (after clipping to [-1, 1]).
         applied_noise_mean: mean of the same differences.
+        unstable: as in :class:`TrialRecord`.
     """
 
     fitness: float
@@ -85,6 +91,7 @@ class ReplayResult:
     noise_seed: int
     applied_noise_std: float
     applied_noise_mean: float
+    unstable: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able values."""

@@ -28,18 +28,25 @@ class ExperimentSpec:
         seed: the experiment's seed; every random stream derives from it.
         trials: number of trials.
         trial_seconds: simulated seconds per trial (a multiple of 0.125 s).
-        learner_options: see :class:`workers.learners.bo.BOOptions` (thesis defaults).
+        learner_options: see :class:`workers.learners.bo.BOOptions` and
+            :class:`workers.learners.local_search.LocalOptions` (thesis defaults; every
+            number within its documented range, :data:`workers.learners.bo.BO_RANGES`).
         controller_options: IMC options (``init``: default | thesis, ``lr``, ``beta1``,
-            ``beta2``, ``eps``, ``weight_decay``, ``feedback``: bool (ablation),
-            ``residual``: bool, ``impl``: fast | torch), the p_feedback ``gain`` and CPG
-            options (``coupling``: antisymmetric | symmetric, ``integrator``: heun | exact).
+            ``beta2``, ``eps``, ``weight_decay`` within
+            :data:`workers.controllers.imc.IMC_RANGES`, ``feedback``: bool (ablation),
+            ``residual``: bool, ``impl``: fast | torch), the p_feedback ``gain`` (in
+            [0, 10]) and CPG options (``coupling``: antisymmetric | symmetric,
+            ``integrator``: heun | exact).
         target_direction: target direction relative to the initial heading, rad.
         body_yaml: a custom body's YAML text; when given it overrides ``body``.
         noise_sigma: actuator noise std on the normalised command during learning
             (0 in the thesis' experiments).
         servo: ``position`` (default) or ``revolve`` (the thesis' simulator's velocity
             servo); see :mod:`robots.mjcf`.
-        servo_options: ``kp`` (position) or ``p`` (revolve).
+        servo_options: ``kp`` (position) or ``p`` (revolve), each in [0.01, 100].
+
+    Numbers are checked strictly: a bool is not a number here (``true`` is not 1) and
+    neither is a non-finite value.
     """
 
     body: str
@@ -80,15 +87,17 @@ class ExperimentSpec:
         if not isinstance(self.trials, int) or isinstance(self.trials, bool) or self.trials < 1:
             raise ValueError(f"trials must be an integer >= 1, got {self.trials!r}")
         ts = self.trial_seconds
-        if not isinstance(ts, int | float) or not math.isfinite(ts) or ts <= 0:
+        if (isinstance(ts, bool) or not isinstance(ts, int | float) or not math.isfinite(ts)
+                or ts <= 0):
             raise ValueError(f"trial_seconds must be a positive number, got {ts!r}")
         if abs(ts / CONTROL_PERIOD - round(ts / CONTROL_PERIOD)) > 1e-9:
             raise ValueError(f"trial_seconds must be a multiple of {CONTROL_PERIOD}, got {ts}")
         td = self.target_direction
-        if not isinstance(td, int | float) or not math.isfinite(td):
+        if isinstance(td, bool) or not isinstance(td, int | float) or not math.isfinite(td):
             raise ValueError(f"target_direction must be a finite number, got {td!r}")
         ns = self.noise_sigma
-        if not isinstance(ns, int | float) or not math.isfinite(ns) or ns < 0:
+        if (isinstance(ns, bool) or not isinstance(ns, int | float) or not math.isfinite(ns)
+                or ns < 0):
             raise ValueError(f"noise_sigma must be a number >= 0, got {ns!r}")
         if not isinstance(self.learner_options, dict):
             raise ValueError("learner_options must be a mapping")

@@ -99,10 +99,10 @@ def test_invalid_bodies_raise_a_typed_error_naming_the_module(case: str) -> None
 
 
 def test_more_than_64_hinges_is_refused() -> None:
-    # a long chain: hinge, brick, hinge, brick ... out of the front
+    # a chain of 65 hinges out of the front (65 deep, within the depth cap)
     chain = "{type: hinge}"
     for _ in range(MAX_HINGES):
-        chain = f"{{type: hinge, front: {{type: brick, front: {chain}}}}}"
+        chain = f"{{type: hinge, front: {chain}}}"
     with pytest.raises(BodyError, match="at most 64"):
         parse_body_yaml(f"core:\n  front: {chain}\n")
 

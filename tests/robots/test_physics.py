@@ -205,7 +205,7 @@ def test_servo_model_is_part_of_the_mjcf_hash_and_checked() -> None:
     assert len({position, revolve, faster}) == 3
     with pytest.raises(ValueError, match="servo must be one of"):
         ServoParams.from_options("stepper")
-    with pytest.raises(ValueError, match="servo_options.p must be a positive number"):
+    with pytest.raises(ValueError, match=r"servo_options.p must be a number in \[0.01, 100\]"):
         ServoParams.from_options("revolve", {"p": -1.0})
     with pytest.raises(ValueError, match="unknown servo_options"):
         ServoParams.from_options("position", {"p": 1.0})

@@ -38,9 +38,9 @@ def test_p_feedback_clips_and_gain_zero_is_open_loop() -> None:
     assert zero.command(np.array([-0.5, 0.0]), np.array([0.3, 0.0]))[0] == pytest.approx(0.3)
 
 
-@pytest.mark.parametrize("gain", [-0.1, float("nan"), float("inf"), True, "1"])
+@pytest.mark.parametrize("gain", [-0.1, 10.5, float("nan"), float("inf"), True, "1"])
 def test_p_feedback_rejects_a_bad_gain(gain) -> None:
-    with pytest.raises(ValueError, match="gain must be a number >= 0"):
+    with pytest.raises(ValueError, match=r"gain must be a number in \[0, 10\]"):
         ExperimentSpec(body="spider", controller="p_feedback",
                        controller_options={"gain": gain}).validate()
 

@@ -8,21 +8,19 @@ adaptive controller has to beat this, not only open loop, to earn its place.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from workers.controllers.base import FixedLaw
+from workers.ranges import Range
 
 DEFAULT_GAIN = 1.0
+GAIN_RANGE = Range(0.0, 10.0)
+"""K: 0 is open loop; 10 turns an error of a tenth of the joint range into a full command."""
 
 
 def check_gain(gain: object) -> float:
-    """The gain K as a float; raises ValueError unless it is a finite number >= 0."""
-    if (not isinstance(gain, int | float) or isinstance(gain, bool)
-            or not math.isfinite(gain) or gain < 0):
-        raise ValueError(f"gain must be a number >= 0, got {gain!r}")
-    return float(gain)
+    """The gain K as a float; raises ValueError unless it is a number in [0, 10]."""
+    return float(GAIN_RANGE.check("gain", gain))
 
 
 class ProportionalFeedback(FixedLaw):

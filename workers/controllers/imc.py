@@ -25,6 +25,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from workers.controllers.layout import INITS, VARIANTS, init_params, learned_count, make_layout
+from workers.ranges import Range
+
+IMC_RANGES: dict[str, Range] = {
+    "lr": Range(0.0, 1.0, lo_open=True),
+    "beta1": Range(0.0, 1.0, hi_open=True),
+    "beta2": Range(0.0, 1.0, hi_open=True),
+    "eps": Range(0.0, 1.0, lo_open=True),
+    "weight_decay": Range(0.0, 1.0),
+}
+"""The range of each numeric IMC option (``controller_options``)."""
 
 
 @dataclass(frozen=True)
@@ -34,11 +44,11 @@ class IMCConfig:
     Attributes:
         variant: ``"vanilla"`` (all layers learn) or ``"reservoir"`` (output layers only).
         init: ``"default"`` (PyTorch's) or ``"thesis"`` (N(0, 1)).
-        lr: Adam learning rate.
-        beta1: Adam first-moment decay.
-        beta2: Adam second-moment decay.
-        eps: Adam denominator constant.
-        weight_decay: L2 weight decay added to the gradient.
+        lr: Adam learning rate, in (0, 1].
+        beta1: Adam first-moment decay, in [0, 1).
+        beta2: Adam second-moment decay, in [0, 1).
+        eps: Adam denominator constant, in (0, 1].
+        weight_decay: L2 weight decay added to the gradient, in [0, 1].
         feedback: feed ``e_fb = y_pred - y`` into the inverse model (the IMC loop, on by
             default); off is an ablation (the inverse model then sees ``r(t+1)`` only).
         residual: command ``r(t+1)`` plus the inverse model's output (a learned
@@ -61,20 +71,8 @@ class IMCConfig:
             raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
         if self.init not in INITS:
             raise ValueError(f"init must be one of {INITS}, got {self.init!r}")
-        for name in ("lr", "eps", "weight_decay", "beta1", "beta2"):
-            v = getattr(self, name)
-            if not isinstance(v, int | float) or isinstance(v, bool) or not np.isfinite(v):
-                raise ValueError(f"{name} must be a finite number, got {v!r}")
-        if not self.lr > 0:
-            raise ValueError(f"lr must be positive, got {self.lr}")
-        for name in ("beta1", "beta2"):
-            v = getattr(self, name)
-            if not 0.0 <= v < 1.0:
-                raise ValueError(f"{name} must be in [0, 1), got {v}")
-        if not self.eps > 0:
-            raise ValueError(f"eps must be positive, got {self.eps}")
-        if not self.weight_decay >= 0:
-            raise ValueError(f"weight_decay must be >= 0, got {self.weight_decay}")
+        for name, bounds in IMC_RANGES.items():
+            bounds.check(name, getattr(self, name))
         if not isinstance(self.feedback, bool):
             raise ValueError(f"feedback must be a bool, got {self.feedback!r}")
         if not isinstance(self.residual, bool):

@@ -32,26 +32,50 @@ from scipy.optimize import minimize
 from workers import seeding
 from workers.learners.base import clean_fitness
 from workers.learners.lhs import latin_hypercube
-from workers.learners.local_search import reflect_unit
+from workers.learners.local_search import N_INIT_RANGE, reflect_unit
+from workers.ranges import Range
+
+BO_RANGES: dict[str, Range] = {
+    "n_init": N_INIT_RANGE,
+    "lengthscale": Range(1e-3, 100.0),
+    "variance": Range(1e-3, 1e3),
+    "noise": Range(1e-6, 1e6),
+    "beta": Range(0.0, 1e4),
+    "n_candidates": Range(1, 65_536, integer=True),
+    "n_local": Range(0, 256, integer=True),
+    "shell_points": Range(0, 1024, integer=True),
+    "n_starts": Range(0, 64, integer=True),
+    "refine_steps": Range(0, 1000, integer=True),
+}
+"""The range of each numeric BO option (``learner_options``)."""
+SHELL_RADIUS_RANGE = Range(0.0, 2.0, lo_open=True)
+MAX_SHELL_RADII = 32
+MAX_SHELL_CANDIDATES = 65_536
+"""The most shell candidates a step may draw: ``n_local * len(shell_radii) *
+shell_points`` (each a d-vector, drawn and scored every step)."""
 
 
 @dataclass(frozen=True)
 class BOOptions:
     """BO options; defaults are the thesis' values.
 
-    Attributes:
-        n_init: initial Latin hypercube samples.
-        lengthscale: Matern 5/2 lengthscale (fixed).
-        variance: kernel outputscale (fixed).
-        noise: observation noise variance (fixed).
-        beta: UCB ``beta`` (``mu + sqrt(beta) sigma``; 9 = the thesis' alpha 3).
+    Attributes (ranges in :data:`BO_RANGES`):
+        n_init: initial Latin hypercube samples, 1..10000.
+        lengthscale: Matern 5/2 lengthscale (fixed), in [0.001, 100].
+        variance: kernel outputscale (fixed), in [0.001, 1000].
+        noise: observation noise variance (fixed), in [1e-06, 1e+06].
+        beta: UCB ``beta`` (``mu + sqrt(beta) sigma``; 9 = the thesis' alpha 3), in
+            [0, 10000].
         standardize: fit the GP to ``(y - mean) / std`` instead of raw fitness.
-        n_candidates: scrambled-Sobol candidates per step.
-        n_local: observed points (the best ones) with shells of candidates around them.
-        shell_radii: the shells' radii (Euclidean, in units of [0, 1]^d).
-        shell_points: candidates per shell.
-        n_starts: candidates refined by L-BFGS-B.
-        refine_steps: L-BFGS-B iterations per start.
+        n_candidates: scrambled-Sobol candidates per step, 1..65536.
+        n_local: observed points (the best ones) with shells of candidates around them,
+            0..256.
+        shell_radii: the shells' radii (Euclidean, in units of [0, 1]^d): at most 32,
+            each in (0, 2].
+        shell_points: candidates per shell, 0..1024; ``n_local * len(shell_radii) *
+            shell_points`` at most 65536.
+        n_starts: candidates refined by L-BFGS-B, 0..64.
+        refine_steps: L-BFGS-B iterations per start, 0..1000.
     """
 
     n_init: int = 50
@@ -82,26 +106,18 @@ class BOOptions:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad option."""
-        for name in ("n_init", "n_candidates"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"learner_options.{name} must be an integer >= 1, got {v!r}")
-        for name in ("n_starts", "refine_steps", "n_local", "shell_points"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 0:
-                raise ValueError(f"learner_options.{name} must be an integer >= 0, got {v!r}")
+        for name, bounds in BO_RANGES.items():
+            bounds.check(f"learner_options.{name}", getattr(self, name))
         radii = self.shell_radii
-        if (not isinstance(radii, tuple) or len(radii) > 32
-                or not all(isinstance(r, int | float) and not isinstance(r, bool)
-                           and np.isfinite(r) and 0 < r <= 2 for r in radii)):
-            raise ValueError("learner_options.shell_radii must be a list of at most 32 "
-                             f"numbers in (0, 2], got {radii!r}")
-        for name in ("lengthscale", "variance", "noise"):
-            v = getattr(self, name)
-            if not isinstance(v, int | float) or not np.isfinite(v) or v <= 0:
-                raise ValueError(f"learner_options.{name} must be a positive number, got {v!r}")
-        if not isinstance(self.beta, int | float) or not np.isfinite(self.beta) or self.beta < 0:
-            raise ValueError(f"learner_options.beta must be >= 0, got {self.beta!r}")
+        if (not isinstance(radii, tuple) or len(radii) > MAX_SHELL_RADII
+                or not all(SHELL_RADIUS_RANGE.contains(r) for r in radii)):
+            raise ValueError(f"learner_options.shell_radii must be a list of at most "
+                             f"{MAX_SHELL_RADII} numbers in (0, 2], got {radii!r}")
+        shells = self.n_local * len(radii) * self.shell_points
+        if shells > MAX_SHELL_CANDIDATES:
+            raise ValueError(
+                f"learner_options: n_local x len(shell_radii) x shell_points = {shells} shell "
+                f"candidates a step; at most {MAX_SHELL_CANDIDATES}")
         if not isinstance(self.standardize, bool):
             raise ValueError(
                 f"learner_options.standardize must be a bool, got {self.standardize!r}"

@@ -23,6 +23,12 @@ import numpy as np
 from workers import seeding
 from workers.learners.base import clean_fitness
 from workers.learners.lhs import latin_hypercube
+from workers.ranges import Range
+
+N_INIT_RANGE = Range(1, 10_000, integer=True)
+"""``n_init`` of every learner (no grid has more trials)."""
+SIGMA_RANGE = Range(0.0, 1.0, lo_open=True)
+"""``sigma0``, ``sigma_min`` and ``sigma_max``, in units of a weight's [0, 1] range."""
 
 SUCCESS_FACTOR = math.exp(1.0 / 3.0)
 FAILURE_FACTOR = math.exp(-1.0 / 12.0)
@@ -33,10 +39,10 @@ class LocalOptions:
     """Options of the local search.
 
     Attributes:
-        n_init: initial Latin-hypercube samples (shared with BO and random).
-        sigma0: initial step size, in units of the [0, 1] range of a weight.
-        sigma_min: smallest step size (the rule never shrinks it below).
-        sigma_max: largest step size.
+        n_init: initial Latin-hypercube samples (shared with BO and random), 1..10000.
+        sigma0: initial step size, in units of the [0, 1] range of a weight, in (0, 1].
+        sigma_min: smallest step size (the rule never shrinks it below), in (0, 1].
+        sigma_max: largest step size, in (0, 1]; ``sigma_min <= sigma0 <= sigma_max``.
     """
 
     n_init: int = 50
@@ -46,14 +52,9 @@ class LocalOptions:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad option."""
-        v = self.n_init
-        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-            raise ValueError(f"learner_options.n_init must be an integer >= 1, got {v!r}")
+        N_INIT_RANGE.check("learner_options.n_init", self.n_init)
         for name in ("sigma0", "sigma_min", "sigma_max"):
-            v = getattr(self, name)
-            if (not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v)
-                    or v <= 0):
-                raise ValueError(f"learner_options.{name} must be a positive number, got {v!r}")
+            SIGMA_RANGE.check(f"learner_options.{name}", getattr(self, name))
         if not self.sigma_min <= self.sigma0 <= self.sigma_max:
             raise ValueError("learner_options need sigma_min <= sigma0 <= sigma_max, got "
                              f"{self.sigma_min}, {self.sigma0}, {self.sigma_max}")

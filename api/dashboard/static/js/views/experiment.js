@@ -21,6 +21,7 @@ const TRIAL_COLUMNS = [
   ["tracking_error", "tracking error"],
   ["prediction_error", "prediction error"],
   ["saturation", "saturation"],
+  ["unstable", "unstable"],
   ["wall_physics", "physics s"],
   ["wall_controller", "controller s"],
   ["wall_learner", "learner s"],
@@ -78,7 +79,20 @@ function bestParams(e, rows) {
   );
 }
 
-function trialsTable(rows, bestTrial) {
+// A trial whose physics MuJoCo flagged (NaN, Inf or huge values, then a reset): its
+// fitness is kept but suspect. Rows stored before the count existed have null.
+const isUnstable = (r) => typeof r.unstable === "number" && r.unstable > 0;
+
+function trialCell(key, r, bestSoFarValue) {
+  if (key === "best") return h("td", {}, num(bestSoFarValue));
+  if (key === "number" && isUnstable(r)) {
+    const why = `unstable physics: MuJoCo flagged ${r.unstable} bad state(s) in this trial; its fitness is suspect`;
+    return h("td", { title: why }, h("span", { class: "unstable-mark", "aria-label": "unstable" }, "⚠ "), num(r.number));
+  }
+  return h("td", {}, num(r[key]));
+}
+
+export function trialsTable(rows, bestTrial) {
   const best = bestSoFar(rows.map((r) => r.fitness));
   const tbody = h(
     "tbody",
@@ -86,8 +100,11 @@ function trialsTable(rows, bestTrial) {
     rows.map((r, i) =>
       h(
         "tr",
-        { class: r.number === bestTrial ? "best" : null, dataset: { trial: r.number } },
-        TRIAL_COLUMNS.map(([k]) => h("td", {}, num(k === "best" ? best[i] : r[k]))),
+        {
+          class: [r.number === bestTrial ? "best" : null, isUnstable(r) ? "unstable" : null].filter(Boolean).join(" ") || null,
+          dataset: { trial: r.number, ...(isUnstable(r) ? { unstable: r.unstable } : {}) },
+        },
+        TRIAL_COLUMNS.map(([k]) => trialCell(k, r, best[i])),
       ),
     ),
   );
@@ -145,7 +162,9 @@ export function experimentView(root, id) {
     } else {
       if (!curve.body.contains(plot)) fill(curve.body, plot);
       renderExperimentCurve(plot, rows);
-      fill(trials.body, h("p", {}, `${rows.length} trial(s). `, csv), trialsTable(rows, e.best_trial));
+      const unstable = rows.filter(isUnstable).length;
+      const flagged = unstable ? `${unstable} with unstable physics (⚠). ` : "";
+      fill(trials.body, h("p", {}, `${rows.length} trial(s). ${flagged}`, csv), trialsTable(rows, e.best_trial));
       fill(params.body, bestParams(e, rows));
     }
     // The gait is rendered on demand from the best trial: ask once it is final.
