@@ -14,7 +14,7 @@ from api.cli.errors import UsageError
 from api.client import read_grid_file
 from service.bodies import YamlTooLarge
 
-DASHES = ("-", "\u2013")  # what the CLI prints for a missing value
+DASH = "\u2013"  # what the shared number format prints for a missing value
 
 
 def laughing_grid(levels: int = 8) -> str:
@@ -75,7 +75,7 @@ def test_trials_table_survives_a_missing_fitness_and_shows_unstable(monkeypatch,
     assert code == 0
     assert out[0].split()[-1] == "unstable"
     second = out[2].split()
-    assert second[0] == "2" and second[1] in DASHES  # no fitness: a dash, no TypeError
+    assert second[0] == "2" and second[1] == DASH  # no fitness: a dash, no TypeError
     assert second[5] == "0.5"  # the best so far skips it
     assert second[-1] == "12"
-    assert out[1].split()[-1] == "0" and out[3].split()[-1] in DASHES  # not counted then
+    assert out[1].split()[-1] == "0" and out[3].split()[-1] == DASH  # not counted then
