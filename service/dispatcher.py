@@ -4,8 +4,8 @@ Three kinds of thread:
 
 * the scheduler: claims queued experiments (``queued -> running``, compare-and-set
   under a fresh launch token) up to the concurrency cap, launches each with its
-  committed history and newest checkpoint, and cancels launches whose experiment was
-  cancelled;
+  committed history and newest checkpoint, cancels launches whose experiment was
+  cancelled, and supervises (see below);
 * one consumer per launch, which only reads its stream and queues the messages;
 * the writer, the only thread that writes trials: it drains the queue and commits a
   batch of messages per transaction (one trial at a time when the load is light).
@@ -14,6 +14,22 @@ A launch that dies (a task error, a killed worker, a lost node) goes back to the
 and resumes from its last committed trial, at most ``max_retries`` times; then the
 experiment is ``failed`` with the reason. On start every experiment left ``running``
 (a killed service) is queued again and resumes the same way.
+
+Supervision, so that no experiment stays ``running`` for nothing:
+
+* a message the database refuses with an operational error (locked, read-only, disk
+  full, connection lost) is kept and retried, in order, with exponential backoff, for
+  up to ``write_retry_seconds``; past that it is given up (logged as an error) and its
+  launch is cancelled and relaunched from the last committed trial. While writes fail,
+  :meth:`Dispatcher.problem` says so (``/health`` is ``degraded``);
+* an experiment ``running`` in the database with no live launch here and no message of
+  its launch waiting (a lost message, a stream that ended without a word) is requeued
+  after ``orphan_seconds``, without counting a failure;
+* when the launcher reports its cluster lost (``health()``, or a launch raising
+  :class:`service.supervisor.ClusterLost`), launching stops, every live launch is
+  requeued without counting a failure, and ``recover()`` is tried with exponential
+  backoff (``ray_backoff_seconds`` doubling up to ``ray_backoff_max_seconds``) until the
+  cluster is back.
 """
 
 from __future__ import annotations
@@ -24,14 +40,24 @@ import queue
 import threading
 import time
 import uuid
+from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from sqlalchemy.exc import DBAPIError, InterfaceError, OperationalError
+
 from db import RUNNING, Database, store
 from service.settings import Settings
+from service.supervisor import Backoff, ClusterLost, Problems, clock, one_line
 
 log = logging.getLogger(__name__)
+
+Message = tuple[str, int, str, Any]
+
+#: The writer's backoff between two attempts at messages the database refused.
+WRITE_BACKOFF_FIRST = 0.1
+WRITE_BACKOFF_CAP = 5.0
 
 
 class Stream(Protocol):
@@ -41,6 +67,10 @@ class Stream(Protocol):
 
 
 class Launcher(Protocol):
+    """Makes worker streams. Optionally also ``health() -> str | None`` (why the
+    cluster cannot run launches now, None when it can) and ``recover()`` (restart or
+    reconnect the cluster; raises if it could not)."""
+
     def launch(
         self,
         spec: dict[str, Any],
@@ -58,6 +88,8 @@ class _Launch:
     stream: Stream | None = None
     thread: threading.Thread | None = None
     cancelled: bool = False
+    #: detached by a cluster loss: the dispatcher queued its "lost" message itself
+    lost: bool = False
     started: float = field(default_factory=time.monotonic)
 
 
@@ -79,11 +111,21 @@ def experiment_spec(exp: Any) -> dict[str, Any]:
     }
 
 
+def transient_db_error(exc: BaseException) -> bool:
+    """Whether a database error is about the database (worth retrying the same
+    message), not about the message (an integrity or data error)."""
+    if isinstance(exc, (OperationalError, InterfaceError)):
+        return True
+    return isinstance(exc, DBAPIError) and bool(exc.connection_invalidated)
+
+
 class Dispatcher:
     """Runs queued experiments and commits their trials.
 
     Args:
-        settings: ``max_running``, ``max_retries`` and ``poll_seconds`` are used.
+        settings: ``max_running``, ``max_retries``, ``poll_seconds``,
+            ``orphan_seconds``, ``write_retry_seconds``, ``ray_check_seconds``,
+            ``ray_backoff_seconds`` and ``ray_backoff_max_seconds`` are used.
         db: the database (already migrated).
         launcher: makes a worker stream; :class:`service.runtime.RayLauncher` by default.
     """
@@ -92,18 +134,40 @@ class Dispatcher:
         if launcher is None:
             from service.runtime import RayLauncher
 
-            launcher = RayLauncher(settings.ray_scheduling)
+            launcher = RayLauncher(settings.ray_scheduling, settings=settings)
         self.settings = settings
         self.db = db
         self.launcher = launcher
         self._active: dict[int, _Launch] = {}
         self._lock = threading.Lock()
-        self._queue: queue.Queue[tuple[str, int, str, Any]] = queue.Queue()
+        self._queue: queue.Queue[Message] = queue.Queue()
         self._wake = threading.Event()
         self._stop = threading.Event()
+        self._writer_wake = threading.Event()
         self._threads: list[threading.Thread] = []
         self.committed = 0  # trials committed by this dispatcher (for tests and benches)
+        self.dropped = 0  # messages given up after write_retry_seconds
         self.batch_limit = 1000
+        self.problems = Problems()
+        # messages queued or held for a retry, per launch token (a launch with a message
+        # on its way is not an orphan)
+        self._inflight: Counter[str] = Counter()
+        # launches one of whose messages was given up: relaunched at the next step
+        self._broken: set[str] = set()
+        # the writer's messages waiting for a retry, with when they first failed
+        self._held: list[tuple[Message, float]] = []
+        self._write_backoff = Backoff(WRITE_BACKOFF_FIRST, WRITE_BACKOFF_CAP)
+        self._write_failing_since: float | None = None
+        self._failing_clock = ""
+        self._orphans: dict[tuple[int, str | None], float] = {}
+        self._cluster_down: str | None = None
+        self._cluster_down_at = 0.0
+        self._recover_backoff = Backoff(settings.ray_backoff_seconds,
+                                        settings.ray_backoff_max_seconds)
+        self._next_recover = 0.0
+        self._recover_attempts = 0
+        self._next_cluster_check = 0.0
+        self._scheduler_error: str | None = None
 
     # ---------------------------------------------------------------- lifecycle
 
@@ -131,6 +195,7 @@ class Dispatcher:
         commits what already arrived and joins the threads."""
         self._stop.set()
         self._wake.set()
+        self._writer_wake.set()
         with self._lock:
             launches = list(self._active.values())
         for la in launches:
@@ -154,6 +219,15 @@ class Dispatcher:
     def running(self) -> bool:
         return bool(self._threads) and not self._stop.is_set()
 
+    @property
+    def cluster_down(self) -> str | None:
+        """Why the cluster is lost (launching stopped), or None."""
+        return self._cluster_down
+
+    def problem(self) -> str | None:
+        """What keeps the dispatcher from working as it should now (None: nothing)."""
+        return self.problems.reason()
+
     def active_ids(self) -> list[int]:
         with self._lock:
             return sorted(self._active)
@@ -162,15 +236,39 @@ class Dispatcher:
         cap = self.settings.max_running
         return cap if cap > 0 else max(1, self.launcher.capacity())
 
+    def _put(self, kind: str, eid: int, token: str, payload: Any) -> None:
+        with self._lock:
+            self._inflight[token] += 1
+        self._queue.put((kind, eid, token, payload))
+
+    def _done(self, msg: Message) -> None:
+        token = msg[2]
+        with self._lock:
+            self._inflight[token] -= 1
+            if self._inflight[token] <= 0:
+                del self._inflight[token]
+
     # ---------------------------------------------------------------- scheduler
 
     def _scheduler_loop(self) -> None:
         while not self._stop.is_set():
             try:
+                self._check_cluster()
                 self._reconcile()
-                self._launch_queued()
-            except Exception:  # noqa: BLE001 - keep scheduling; the DB may be busy
-                log.exception("scheduler step failed")
+                self.supervise()
+                if self._cluster_down is None:
+                    self._launch_queued()
+            except Exception as exc:  # noqa: BLE001 - keep scheduling; the DB may be busy
+                reason = one_line(exc)
+                if reason != self._scheduler_error:  # log each new error once, not per step
+                    log.warning("scheduler step failed: %s", reason, exc_info=True)
+                self._scheduler_error = reason
+                self.problems.set("scheduler", f"scheduler failing since {clock()}: {reason}")
+            else:
+                if self._scheduler_error is not None:
+                    log.info("scheduler steps work again")
+                    self._scheduler_error = None
+                    self.problems.clear("scheduler")
             self._wake.wait(self.settings.poll_seconds)
             self._wake.clear()
 
@@ -198,7 +296,7 @@ class Dispatcher:
         with self.db.session(write=False) as s:
             ids = [i for i in store.queued_experiment_ids(s, free + len(busy)) if i not in busy]
         for eid in ids[:free]:
-            if self._stop.is_set():
+            if self._stop.is_set() or self._cluster_down is not None:
                 return
             self._launch(eid)
 
@@ -222,7 +320,12 @@ class Dispatcher:
         except Exception as exc:  # noqa: BLE001
             with self._lock:
                 self._active.pop(experiment_id, None)
-            self._queue.put(("error", experiment_id, token, f"launch failed: {exc}"))
+            if self._cluster_error(exc):
+                reason = _describe(exc)
+                self._lose_cluster(reason)
+                self._put("lost", experiment_id, token, reason)
+            else:
+                self._put("error", experiment_id, token, f"launch failed: {exc}")
             return
         la.thread = threading.Thread(
             target=self._consume, args=(la,), name=f"nursery-exp-{experiment_id}", daemon=True
@@ -234,72 +337,302 @@ class Dispatcher:
         try:
             assert la.stream is not None
             for msg in la.stream:
-                self._queue.put((msg.get("kind", "trial"), la.experiment_id, la.token, msg))
+                self._put(msg.get("kind", "trial"), la.experiment_id, la.token, msg)
             if not la.cancelled:
-                self._queue.put(("end", la.experiment_id, la.token, None))
+                self._put("end", la.experiment_id, la.token, None)
         except BaseException as exc:  # noqa: BLE001 - every way a task can die
-            from service.runtime import describe_error
-
             # A launch we cancelled (experiment cancelled, or the service stopping and
-            # leaving it running for the next start) is no failure.
-            if not la.cancelled:
-                self._queue.put(("error", la.experiment_id, la.token, describe_error(exc)))
+            # leaving it running for the next start) is no failure; one detached by a
+            # cluster loss has had its "lost" message queued already.
+            if la.cancelled:
+                pass
+            elif self._cluster_error(exc):
+                reason = _describe(exc)
+                self._lose_cluster(reason)
+                self._detach(la, reason)
+            else:
+                self._put("error", la.experiment_id, la.token, _describe(exc))
         finally:
             with self._lock:
                 if self._active.get(la.experiment_id) is la:
                     del self._active[la.experiment_id]
 
+    # --------------------------------------------------------------- supervisor
+
+    def supervise(self) -> list[int]:
+        """Requeues experiments ``running`` in the database with no live launch here.
+
+        A launch is live while it is active or has a message queued or held for a
+        retry. One whose message was given up is requeued at once; any other orphan
+        once it has been one for ``orphan_seconds``. Not counted as a failure.
+
+        Returns:
+            The ids requeued.
+        """
+        now = time.monotonic()
+        with self.db.session(write=False) as s:
+            running = store.running_launches(s)
+        with self._lock:
+            live = {la.token for la in self._active.values() if not la.lost}
+            live |= set(self._inflight)
+            broken = set(self._broken)
+            self._broken &= {t for t in running.values() if t is not None}
+        due: list[tuple[int, str | None, str]] = []
+        orphans: dict[tuple[int, str | None], float] = {}
+        for eid, token in running.items():
+            if token is not None and token in broken:
+                due.append((eid, token, "a message of its launch was given up"))
+                continue
+            if token is not None and token in live:
+                continue
+            first = self._orphans.get((eid, token), now)
+            orphans[(eid, token)] = first
+            if now - first >= self.settings.orphan_seconds:
+                due.append((eid, token, f"no live launch for {now - first:.0f} s"))
+        self._orphans = orphans
+        requeued = []
+        for eid, token, why in due:
+            with self.db.session() as s:
+                ok = store.requeue_launch(s, eid, token, f"relaunched: {why}")
+            self._orphans.pop((eid, token), None)
+            if ok:
+                requeued.append(eid)
+                log.warning("experiment %d was running with %s; relaunching it from its "
+                            "last committed trial", eid, why)
+        if requeued:
+            self._wake.set()
+        return requeued
+
+    # ------------------------------------------------------------ cluster health
+
+    def _health(self) -> str | None:
+        health = getattr(self.launcher, "health", None)
+        if health is None:
+            return None
+        try:
+            return health()
+        except Exception as exc:  # noqa: BLE001 - a probe that fails says the same
+            return one_line(exc)
+
+    def _cluster_error(self, exc: BaseException) -> bool:
+        """Whether a launch died of its cluster rather than of its experiment."""
+        return isinstance(exc, ClusterLost) or self._health() is not None
+
+    def _check_cluster(self) -> None:
+        """Notices a lost cluster (every ``ray_check_seconds``); while it is lost,
+        tries to recover it with exponential backoff."""
+        now = time.monotonic()
+        if self._cluster_down is None:
+            if now < self._next_cluster_check:
+                return
+            self._next_cluster_check = now + self.settings.ray_check_seconds
+            reason = self._health()
+            if reason is not None:
+                self._lose_cluster(reason)
+            return
+        if now < self._next_recover:
+            return
+        self._recover_attempts += 1
+        attempt = self._recover_attempts
+        recover = getattr(self.launcher, "recover", None)
+        try:
+            if recover is not None:
+                log.info("restarting the lost cluster (attempt %d)", attempt)
+                recover()
+            reason = self._health()
+        except Exception as exc:  # noqa: BLE001 - try again later
+            reason = one_line(exc)
+        if reason is None:
+            log.warning("cluster back after %.0f s and %d attempt(s); launching again",
+                        time.monotonic() - self._cluster_down_at, attempt)
+            with self._lock:
+                self._cluster_down = None
+            self._recover_backoff.reset()
+            self._next_cluster_check = time.monotonic() + self.settings.ray_check_seconds
+            self.problems.clear("ray")
+            self._wake.set()
+            return
+        delay = self._recover_backoff.next()
+        self._next_recover = time.monotonic() + delay
+        log.warning("cluster restart attempt %d failed (%s); next in %.0f s",
+                    attempt, reason, delay)
+        self.problems.set("ray", f"Ray cluster lost ({self._cluster_down}); launching "
+                                 f"stopped; restart attempt {attempt} failed: {reason}; "
+                                 f"next in {delay:.0f} s")
+
+    def _lose_cluster(self, reason: str) -> None:
+        """Marks the cluster lost: no more launches; live ones are requeued (without
+        counting a failure) and relaunched once the cluster is back."""
+        with self._lock:
+            if self._cluster_down is not None:
+                return
+            self._cluster_down = reason
+            self._cluster_down_at = time.monotonic()
+            self._recover_backoff.reset()
+            self._recover_attempts = 0
+            self._next_recover = time.monotonic() + self._recover_backoff.next()
+            launches = list(self._active.values())
+        log.error("cluster lost: %s; launching stopped, %d launch(es) requeued",
+                  reason, len(launches))
+        self.problems.set("ray", f"Ray cluster lost since {clock()} ({reason}); launching "
+                                 "stopped, restarting")
+        for la in launches:
+            self._detach(la, reason)
+        self._wake.set()
+
+    def _detach(self, la: _Launch, reason: str) -> None:
+        """Forgets a launch lost with its cluster and queues its requeue."""
+        with self._lock:
+            if la.lost:
+                return
+            la.lost = la.cancelled = True
+            if self._active.get(la.experiment_id) is la:
+                del self._active[la.experiment_id]
+        self._put("lost", la.experiment_id, la.token, reason)
+        stream = la.stream
+        if stream is not None:  # best effort; a dead cluster may not answer
+            threading.Thread(target=stream.cancel, name="nursery-cancel", daemon=True).start()
+
     # ------------------------------------------------------------------- writer
 
     def _writer_loop(self) -> None:
-        stop = False
-        while not stop:
-            try:
-                first = self._queue.get(timeout=0.5)
-            except queue.Empty:
-                continue
-            batch = [first]
-            while len(batch) < self.batch_limit:
+        stopping = False
+        while True:
+            if self._held:
+                self._writer_wake.wait(0.05 if self._stop.is_set() else self._write_backoff.current)
+                self._writer_wake.clear()
+            items, self._held = self._held, []
+            if not items:
                 try:
-                    batch.append(self._queue.get_nowait())
+                    items.append((self._queue.get(timeout=0.5), 0.0))
+                except queue.Empty:
+                    continue
+            while len(items) < self.batch_limit:
+                try:
+                    items.append((self._queue.get_nowait(), 0.0))
                 except queue.Empty:
                     break
-            if any(m[0] == "stop" for m in batch):
-                stop = True
-                batch = [m for m in batch if m[0] != "stop"]
-            self.write(batch)
+            if any(m[0] == "stop" for m, _ in items):
+                stopping = True
+                items = [(m, t) for m, t in items if m[0] != "stop"]
+            self._write(items, final=stopping)
+            if stopping:
+                break
 
-    def write(self, batch: Iterable[tuple[str, int, str, Any]]) -> int:
+    def write(self, batch: Iterable[Message]) -> int:
         """Commits a batch of stream messages in one transaction; the write path.
 
         Falls back to one transaction per message if the batch fails, so one bad
-        message cannot hold back the others. Returns the trials committed.
+        message cannot hold back the others. Messages refused by the database itself
+        (an operational error) are held for a retry (see the module's docstring).
+        Returns the trials committed.
         """
-        batch = list(batch)
-        if not batch:
+        return self._write([(m, 0.0) for m in batch])
+
+    def _write(self, items: list[tuple[Message, float]], *, final: bool = False) -> int:
+        if not items:
             return 0
+        batch = [m for m, _ in items]
         try:
             with self.db.session() as s:
                 n, wake = self._apply(s, batch)
-        except Exception:  # noqa: BLE001
-            log.exception("batch of %d failed; writing one by one", len(batch))
-            n, wake = 0, False
+        except Exception as exc:  # noqa: BLE001
+            n, wake = self._write_one_by_one(items, exc, final=final)
+        else:
             for m in batch:
-                try:
-                    with self.db.session() as s:
-                        k, w = self._apply(s, [m])
-                    n += k
-                    wake = wake or w
-                except Exception:  # noqa: BLE001
-                    log.exception("message %s of experiment %d dropped", m[0], m[1])
+                self._done(m)
+            self._write_works()
         self.committed += n
         if wake:
             self._wake.set()
         return n
 
-    def _apply(self, s: Any, batch: list[tuple[str, int, str, Any]]) -> tuple[int, bool]:
+    def _write_one_by_one(
+        self, items: list[tuple[Message, float]], exc: Exception, *, final: bool
+    ) -> tuple[int, bool]:
+        if transient_db_error(exc):  # the database refuses writes: hold all, in order
+            self._hold(items, exc, final=final)
+            return 0, False
+        log.warning("batch of %d failed (%s); writing one by one", len(items), one_line(exc))
+        n, wake = 0, False
+        for i, (m, _since) in enumerate(items):
+            try:
+                with self.db.session() as s:
+                    k, w = self._apply(s, [m])
+            except Exception as err:  # noqa: BLE001
+                if transient_db_error(err):
+                    self._hold(items[i:], err, final=final)
+                    break
+                log.exception("message %s of experiment %d refused", m[0], m[1])
+                self._give_up(m, err, 0.0)
+                continue
+            self._done(m)
+            n += k
+            wake = wake or w
+        else:
+            self._write_works()
+        return n, wake
+
+    def _hold(self, items: list[tuple[Message, float]], exc: Exception, *, final: bool) -> None:
+        """Keeps messages the database refused for a retry, or gives up those that have
+        waited ``write_retry_seconds`` (all of them when the writer stops)."""
+        now = time.monotonic()
+        reason = one_line(exc)
+        if self._write_failing_since is None:
+            self._write_failing_since = now
+            log.error("database writes failing: %s; holding %d message(s) for a retry",
+                      reason, len(items))
+            self._failing_clock = clock()
+        keep: list[tuple[Message, float]] = []
+        for m, since in items:
+            since = since or now
+            if final:
+                self._done(m)  # the next start resumes it from its last committed trial
+            elif now - since >= self.settings.write_retry_seconds:
+                self._give_up(m, exc, now - since)
+            else:
+                keep.append((m, since))
+        if final and items:
+            log.error("stopping with %d message(s) the database refused (%s); their "
+                      "experiments resume from the last committed trial on the next start",
+                      len(items), reason)
+        self._held = keep
+        delay = self._write_backoff.next()
+        self.problems.set("write", f"database writes failing since {self._failing_clock}: "
+                                   f"{reason} ({len(keep)} message(s) held, next try in "
+                                   f"{delay:.1f} s)")
+
+    def _give_up(self, m: Message, exc: BaseException, waited: float) -> None:
+        """A message is lost for good: its launch is cancelled and its experiment
+        relaunched from its last committed trial (at the next supervisor step)."""
+        kind, eid, token, _ = m
+        self.dropped += 1
+        log.error("message %s of experiment %d given up after %.1f s: %s; the experiment "
+                  "is relaunched from its last committed trial", kind, eid, waited, one_line(exc))
+        with self._lock:
+            if token:
+                self._broken.add(token)
+            la = self._active.get(eid)
+        if la is not None and la.token == token and not la.cancelled:
+            la.cancelled = True
+            if la.stream is not None:
+                la.stream.cancel()
+        self._done(m)
+        self._wake.set()
+
+    def _write_works(self) -> None:
+        if self._write_failing_since is not None:
+            log.warning("database writes work again after %.1f s",
+                        time.monotonic() - self._write_failing_since)
+            self._write_failing_since = None
+            self.problems.clear("write")
+        self._write_backoff.reset()
+
+    def _apply(self, s: Any, batch: list[Message]) -> tuple[int, bool]:
         committed = 0
         wake = False
+        with self._lock:
+            broken = set(self._broken)
         # Consecutive trials of one launch are committed together (one compare-and-set);
         # any other message of that experiment flushes them first, keeping its order.
         pending: dict[int, tuple[str, list[dict[str, Any]]]] = {}
@@ -314,6 +647,8 @@ class Dispatcher:
                           [r.get("number") for r in recs])
 
         for kind, eid, token, payload in batch:
+            if token in broken:  # its experiment is relaunched; the rest of it is stale
+                continue
             if kind == "trial":
                 if eid in pending and pending[eid][0] != token:
                     flush(eid)
@@ -341,6 +676,18 @@ class Dispatcher:
                 wake = True
                 if new is not None:
                     log.warning("experiment %d launch died (%s): %s", eid, new, payload)
+            elif kind == "lost":
+                if store.requeue_launch(s, eid, token, f"relaunched: cluster lost ({payload})"):
+                    log.warning("experiment %d requeued: its cluster was lost", eid)
+                wake = True
         for eid in list(pending):
             flush(eid)
         return committed, wake
+
+
+def _describe(exc: BaseException) -> str:
+    if isinstance(exc, ClusterLost):
+        return " ".join(str(exc).split())[:2000] or "cluster lost"
+    from service.runtime import describe_error
+
+    return describe_error(exc)

@@ -10,17 +10,26 @@ The task is a generator (``num_returns="streaming"``) wrapping
 It never opens the database; the dispatcher consumes the stream and commits. Ray's own
 task retries are off (``max_retries=0``): the dispatcher relaunches a dead task itself,
 from the last committed trial, so no trial is recomputed or stored twice.
+
+:class:`RayLauncher` also tells the dispatcher when the cluster itself is lost (the
+local raylet or GCS died, the cluster does not answer, see :meth:`RayLauncher.health`)
+and restarts the local cluster or reconnects to ``RAY_ADDRESS``
+(:meth:`RayLauncher.recover`); a stream that dies with its cluster raises
+:class:`service.supervisor.ClusterLost`.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import signal
 import threading
+import time
 from collections.abc import Iterator, Sequence
 from typing import Any
 
 from service.settings import Settings
+from service.supervisor import ClusterLost
 
 # Ray 2.61 reads RAY_AUTH_MODE when it is imported, not when a cluster starts: the
 # setting has to be in the environment before the import below.
@@ -39,26 +48,40 @@ def init_ray(settings: Settings) -> dict[str, Any]:
 
     Idempotent: an already initialised Ray is left as it is (tests start Ray once per
     session). Returns ``ray.init``'s context info (or an empty dict).
+
+    ``ray.init`` replaces the process's SIGTERM handler with one that raises
+    ``SystemExit``; a handler the caller installed (uvicorn's graceful shutdown) is put
+    back afterwards.
     """
     with _init_lock:
         if ray.is_initialized():
             return {}
-        # Ray reads these from the environment of this process and its children.
-        os.environ["RAY_USAGE_STATS_ENABLED"] = "1" if settings.ray_usage_stats else "0"
-        if settings.ray_auth_mode:
-            os.environ["RAY_AUTH_MODE"] = settings.ray_auth_mode
-        if settings.ray_address:
-            ctx = ray.init(address=settings.ray_address, log_to_driver=False)
-        else:
-            _loopback_only()
-            ctx = ray.init(
-                address="local",
-                num_cpus=settings.ray_num_cpus,
-                include_dashboard=False,
-                _node_ip_address="127.0.0.1",
-                log_to_driver=False,
-            )
-        return dict(getattr(ctx, "address_info", {}) or {})
+        main = threading.current_thread() is threading.main_thread()
+        before = signal.getsignal(signal.SIGTERM) if main else None
+        try:
+            return _init(settings)
+        finally:
+            if main and callable(before):
+                signal.signal(signal.SIGTERM, before)
+
+
+def _init(settings: Settings) -> dict[str, Any]:
+    # Ray reads these from the environment of this process and its children.
+    os.environ["RAY_USAGE_STATS_ENABLED"] = "1" if settings.ray_usage_stats else "0"
+    if settings.ray_auth_mode:
+        os.environ["RAY_AUTH_MODE"] = settings.ray_auth_mode
+    if settings.ray_address:
+        ctx = ray.init(address=settings.ray_address, log_to_driver=False)
+    else:
+        _loopback_only()
+        ctx = ray.init(
+            address="local",
+            num_cpus=settings.ray_num_cpus,
+            include_dashboard=False,
+            _node_ip_address="127.0.0.1",
+            log_to_driver=False,
+        )
+    return dict(getattr(ctx, "address_info", {}) or {})
 
 
 def _loopback_only() -> None:
@@ -126,15 +149,59 @@ def experiment_stream(
         yield d
 
 
+#: Ray processes of a local cluster without which no task runs.
+_VITAL_PROCESSES = ("raylet", "gcs_server")
+#: How long the cluster probe (``ray.nodes()``) may take before the cluster counts as lost.
+PROBE_TIMEOUT_S = 10.0
+
+
+def _local_node_id() -> str | None:
+    try:
+        return ray.get_runtime_context().get_node_id()
+    except Exception:  # noqa: BLE001 - not connected
+        return None
+
+
+def cluster_error(exc: BaseException, node_id: str | None = None) -> bool:
+    """Whether a Ray error says the cluster under this driver is gone (its local raylet
+    died, Ray itself failed), as opposed to one task's worker or a remote node."""
+    ex = ray.exceptions
+    if isinstance(exc, (ex.LocalRayletDiedError, ex.RaySystemError)):
+        return True
+    if isinstance(exc, ex.NodeDiedError):
+        return bool(node_id) and node_id in str(exc)
+    return False
+
+
+def dead_local_processes() -> list[tuple[str, int, int]]:
+    """``(kind, pid, exit code)`` of the vital processes of the local cluster this
+    process started that have exited (empty for a joined cluster)."""
+    node = getattr(ray._private.worker, "_global_node", None)
+    procs = getattr(node, "all_processes", None) or {}
+    dead = []
+    for kind in _VITAL_PROCESSES:
+        for info in procs.get(kind, ()):
+            proc = getattr(info, "process", None)
+            rc = proc.poll() if proc is not None else None
+            if rc is not None:
+                dead.append((kind, proc.pid, rc))
+    return dead
+
+
 class RayLauncher:
     """Launches experiments as Ray streaming tasks.
 
     Args:
         scheduling: Ray scheduling strategy (``SPREAD`` spreads experiments over nodes).
+        settings: how :meth:`recover` starts or joins a cluster again (``Settings()``
+            by default).
     """
 
-    def __init__(self, scheduling: str = "SPREAD") -> None:
+    def __init__(self, scheduling: str = "SPREAD", settings: Settings | None = None) -> None:
         self.scheduling = scheduling
+        self.settings = settings or Settings()
+        self._probe: threading.Thread | None = None
+        self._probe_result: str | None = None
 
     def launch(
         self,
@@ -142,24 +209,88 @@ class RayLauncher:
         history: Sequence[tuple[list[float], float | None]],
         checkpoint: bytes | None,
     ) -> RayStream:
-        gen = experiment_stream.options(scheduling_strategy=self.scheduling).remote(
-            spec, list(history), checkpoint
-        )
-        return RayStream(gen)
+        node_id = _local_node_id()
+        try:
+            gen = experiment_stream.options(scheduling_strategy=self.scheduling).remote(
+                spec, list(history), checkpoint
+            )
+        except ray.exceptions.RayError as exc:
+            if cluster_error(exc, node_id):
+                raise ClusterLost(describe_error(exc)) from exc
+            raise
+        return RayStream(gen, node_id)
 
     def capacity(self) -> int:
         return cluster_cpus()
+
+    def health(self) -> str | None:
+        """Why the cluster cannot run launches now, or None.
+
+        Checks that Ray is initialised, that the local cluster's raylet and GCS
+        processes (when this process started them) are alive, and that the cluster
+        answers ``ray.nodes()`` within :data:`PROBE_TIMEOUT_S` with this driver's node
+        alive.
+        """
+        if not ray.is_initialized():
+            return "Ray is not initialised"
+        dead = dead_local_processes()
+        if dead:
+            kind, pid, rc = dead[0]
+            return f"the local {kind} (pid {pid}) exited with {rc}"
+        return self._probe_cluster()
+
+    def _probe_cluster(self) -> str | None:
+        if self._probe is not None and self._probe.is_alive():
+            return "the Ray cluster does not answer (a probe is still waiting)"
+        node_id = _local_node_id()
+        out: list[str | None] = []
+
+        def probe() -> None:
+            try:
+                nodes = ray.nodes()
+            except Exception as exc:  # noqa: BLE001
+                out.append(f"the Ray cluster does not answer: {describe_error(exc)[:300]}")
+                return
+            mine = [n for n in nodes if n.get("NodeID") == node_id]
+            if node_id and mine and not mine[0].get("Alive", False):
+                out.append(f"this driver's Ray node {node_id[:12]} is dead")
+            else:
+                out.append(None)
+
+        self._probe = threading.Thread(target=probe, name="nursery-ray-probe", daemon=True)
+        t0 = time.monotonic()
+        self._probe.start()
+        self._probe.join(PROBE_TIMEOUT_S)
+        if not out:
+            return f"the Ray cluster does not answer within {time.monotonic() - t0:.0f} s"
+        return out[0]
+
+    def recover(self) -> None:
+        """Shuts the broken Ray connection down (and a local cluster's remaining
+        processes) and starts a local cluster again, or joins ``RAY_ADDRESS`` again.
+        Raises if Ray cannot be started or joined."""
+        try:
+            ray.shutdown()
+        except Exception as exc:  # noqa: BLE001 - whatever is left of it
+            log.warning("ray.shutdown: %s", exc)
+        init_ray(self.settings)
 
 
 class RayStream:
     """One launched experiment: iterate for its messages; ``cancel()`` stops it."""
 
-    def __init__(self, gen: Any) -> None:
+    def __init__(self, gen: Any, node_id: str | None = None) -> None:
         self._gen = gen
+        self._node_id = node_id
 
     def __iter__(self) -> Iterator[dict[str, Any]]:
-        for ref in self._gen:
-            yield ray.get(ref)
+        try:
+            for ref in self._gen:
+                yield ray.get(ref)
+        except ray.exceptions.RayError as exc:
+            if cluster_error(exc, self._node_id):
+                raise ClusterLost(describe_error(exc)) from exc
+            raise
 
     def cancel(self) -> None:
         try:

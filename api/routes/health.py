@@ -1,4 +1,9 @@
-"""``/health``: liveness, no token needed."""
+"""``/health``: liveness and whether the service works as it should; no token needed.
+
+``status`` is ``ok``, or ``degraded`` with a ``reason`` (database writes failing, the
+Ray cluster lost and being restarted, the service lease in trouble). Either way the
+answer is a 200: the process is alive and answers.
+"""
 
 from __future__ import annotations
 
@@ -22,4 +27,10 @@ def _version() -> str:
 @router.get("/health", response_model=Health)
 def health(nursery: NurseryDep) -> Health:
     d = nursery.dispatcher
-    return Health(status="ok", dispatcher=bool(d and d.running), version=_version())
+    reason = nursery.health()
+    return Health(
+        status="degraded" if reason else "ok",
+        reason=reason,
+        dispatcher=bool(d and d.running),
+        version=_version(),
+    )
