@@ -8,10 +8,12 @@ rather than an exception.
 
 from __future__ import annotations
 
+import functools
 import io
 import math
-from collections.abc import Sequence
-from typing import Literal
+import threading
+from collections.abc import Callable, Sequence
+from typing import Literal, TypeVar
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -36,6 +38,21 @@ from .rows import RETEST_METRICS, body_sort_key, condition_of, condition_sort_ke
 FigureFormat = Literal["png", "svg"]
 FIGURE_NAMES = ("curves", "end_values", "retest")
 METRIC_LABELS = {"fitness": "fitness (m²)", "d_dir": "$D_{dir}$ (m)", "d_dev": "$D_{dev}$ (m)"}
+
+
+#: matplotlib is not thread-safe (its mathtext parser, used by labels such as
+#: ``$D_{dir}$``, least of all): one figure is made at a time, in any thread.
+_RENDER_LOCK = threading.RLock()
+_F = TypeVar("_F", bound=Callable[..., bytes])
+
+
+def _one_at_a_time(make: _F) -> _F:
+    @functools.wraps(make)
+    def locked(*args: object, **kwargs: object) -> bytes:
+        with _RENDER_LOCK:
+            return make(*args, **kwargs)
+
+    return locked  # type: ignore[return-value]
 
 
 def _render(fig: Figure, fmt: FigureFormat) -> bytes:
@@ -81,6 +98,7 @@ def _runs_text(curves: CurvesResult) -> str:
     return f"{lo}–{hi} runs"
 
 
+@_one_at_a_time
 def curves_figure(curves: CurvesResult, fmt: FigureFormat = "png") -> bytes:
     """Thesis Fig. 9: one panel per body; per condition its centre line (the mean, or
     the median for the IQR band) and the result's band, coloured by controller (shaded
@@ -171,6 +189,7 @@ def curves_figure(curves: CurvesResult, fmt: FigureFormat = "png") -> bytes:
     return _render(fig, fmt)
 
 
+@_one_at_a_time
 def end_values_figure(stats: EndValueStats, fmt: FigureFormat = "png") -> bytes:
     """Thesis Fig. 10: bars of mean end value (error bar: SD) per body and condition,
     with brackets and stars between pairs that differ (* p < 0.05, ** p < 0.01)."""
@@ -252,6 +271,7 @@ def _light(colour: str) -> tuple[float, float, float, float]:
     return (r + (1 - r) * 0.6, g + (1 - g) * 0.6, b + (1 - b) * 0.6, 1.0)
 
 
+@_one_at_a_time
 def retest_figure(retest: RetestAnalysis, fmt: FigureFormat = "png") -> bytes:
     """Thesis Fig. 11: box plots of fitness, D_dir and D_dev per body and condition,
     without noise (light) and with noise (dark); the title names sigma and repeats."""
