@@ -51,7 +51,8 @@ services:
       # published on the host's loopback only. Set NURSERY_TOKEN before exposing it.
       NURSERY_HOST: 0.0.0.0
       NURSERY_PORT: "8000"
-      NURSERY_TOKEN: ${NURSERY_TOKEN:-}
+      # Passed on only when set in the shell: an empty token refuses to start.
+      NURSERY_TOKEN:
     ports:
       - "127.0.0.1:8000:8000"
     volumes:

@@ -58,6 +58,8 @@ def settings_for(tmp_path: Path, **kw: Any):
         "poll_seconds": 0.1,
         "ray_num_cpus": TEST_RAY_CPUS,
         "ray_address": None,
+        # FastAPI's TestClient sends "Host: testserver"
+        "allowed_hosts": ["testserver"],
     }
     base.update(kw)
     return Settings(**base)
