@@ -24,7 +24,7 @@ import io
 import sys
 import time
 import warnings
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -41,6 +41,7 @@ __all__ = [
     "ClientSettings",
     "ConflictError",
     "InvalidRequest",
+    "JobFailed",
     "NotFoundError",
     "NurseryError",
     "NurseryWarning",
@@ -123,6 +124,18 @@ class ServiceUnreachable(NurseryError):
     """No answer: the service is not running there, or the connection failed."""
 
 
+class JobFailed(NurseryError):
+    """A job of the service (a noise retest) ended ``failed``.
+
+    Attributes:
+        job: the job as ``GET /api/v1/jobs/{id}`` last answered it (``error`` says why).
+    """
+
+    def __init__(self, message: str, job: dict[str, Any]) -> None:
+        super().__init__(message, None, job.get("error"))
+        self.job = job
+
+
 _BY_STATUS: dict[int, type[NurseryError]] = {
     401: AuthError,
     404: NotFoundError,
@@ -178,7 +191,8 @@ class Client:
         url: the service, e.g. ``http://127.0.0.1:8000`` (default ``NURSERY_URL``, else
             that address).
         token: the bearer token, if the service has one (default ``NURSERY_TOKEN``).
-        timeout: seconds to wait for an answer (a retest's replays wait longer).
+        timeout: seconds to wait for an answer (a retest is a job: waited for by
+            polling, however long its replays take).
 
     Use it as a context manager, or call :meth:`close` when done.
     """
@@ -382,18 +396,28 @@ class Client:
         return self.get(f"{API}/grids/{int(grid)}/stats", complete_only=complete_only)
 
     def retest(self, grid: int, sigma: float | None = None, repeats: int = 5,
-               controllers: list[str] | None = None, *,
-               at: float | None = None) -> dict[str, Any]:
+               controllers: list[str] | None = None, *, at: float | None = None,
+               wait: bool = True, progress: bool = False, interval: float = 1.0,
+               timeout: float | None = None) -> dict[str, Any]:
         """The noise retest: each completed experiment's best trial replayed with noise.
 
-        With ``sigma`` it runs one (``repeats`` replays per experiment, of
-        ``controllers`` or all) and waits for it, however long the replays take;
-        without, it reads the stored retest at sigma ``at`` (default: the newest).
+        With ``sigma`` it starts one (``repeats`` replays per experiment, of
+        ``controllers`` or all), a job on the service, and waits for it as
+        :meth:`wait_job` does (``progress``, ``interval``, ``timeout``); ``wait=False``
+        returns the job at once instead. Without ``sigma`` it reads the stored retest at
+        sigma ``at`` (default: the newest).
 
         Returns:
             ``sigma``, ``repeats``, ``sigmas`` (every stored sigma) and ``analysis``
             (per experiment: original, noisy and delta metrics; the thesis' Table 5).
-            ``sigma`` is ``None`` when the grid has no retest yet.
+            ``sigma`` is ``None`` when the grid has no retest yet. With ``wait=False``:
+            the job (``id``, ``state``, ``progress``, ...).
+
+        Raises:
+            InvalidRequest: a bad sigma, repeats or controller (no job is made).
+            ConflictError: the grid has no completed experiment yet.
+            JobFailed: a replay failed (or the service's time for them passed).
+            TimeoutError: ``timeout`` passed first (the job goes on in the service).
         """
         path = f"{API}/grids/{int(grid)}/retest"
         if sigma is None:
@@ -405,8 +429,68 @@ class Client:
         body: dict[str, Any] = {"sigma": sigma, "repeats": repeats}
         if controllers:
             body["controllers"] = list(controllers)
-        # the answer comes once every replay is done: minutes, not seconds
-        return self.post(path, body, timeout=httpx.Timeout(self.timeout, read=None))
+        job = self.post(path, body)
+        if not wait:
+            return job
+        done = self.wait_job(job, progress=progress, interval=interval, timeout=timeout)
+        return self.get(done["result_url"])
+
+    def job(self, job: str | dict[str, Any]) -> dict[str, Any]:
+        """A job (a noise retest) as it is now: ``id``, ``kind``, ``grid_id``, ``state``
+        (``queued``, ``running``, ``completed``, ``failed``), ``progress`` (``done`` of
+        ``total``), ``error``, ``result_url`` and timestamps.
+
+        Raises:
+            NotFoundError: no such job (jobs live in the service's memory: a restart
+                loses them).
+        """
+        job_id = job["id"] if isinstance(job, dict) else str(job)
+        return self.get(f"{API}/jobs/{job_id}")
+
+    def wait_job(self, job: str | dict[str, Any],
+                 progress: bool | Callable[[dict[str, Any]], None] = True,
+                 interval: float = 1.0, timeout: float | None = None) -> dict[str, Any]:
+        """Polls a job until it has ended; returns it once ``completed``.
+
+        Args:
+            job: the job, or its id.
+            progress: draw one updating line on stderr (``retest of grid 3: 12/20``), or
+                a function called with the job at every poll.
+            interval: seconds between polls.
+            timeout: give up after this many seconds (default: never).
+
+        Raises:
+            JobFailed: the job ended ``failed``.
+            TimeoutError: ``timeout`` passed with the job still queued or running.
+        """
+        deadline = None if timeout is None else time.monotonic() + timeout
+        shown = ""
+        try:
+            while True:
+                got = self.job(job)
+                if callable(progress):
+                    progress(got)
+                elif progress:
+                    line = _job_line(got)
+                    if line != shown:
+                        sys.stderr.write("\r" + line.ljust(len(shown)))
+                        sys.stderr.flush()
+                        shown = line
+                if got["state"] == "completed":
+                    return got
+                if got["state"] == "failed":
+                    raise JobFailed(f"{got['kind']} job {got['id']} of grid {got['grid_id']} "
+                                    f"failed: {got.get('error')}", got)
+                now = time.monotonic()
+                if deadline is not None and now >= deadline:
+                    raise TimeoutError(f"{got['kind']} job {got['id']} still {got['state']} "
+                                       f"after {timeout:g} s")
+                pause = interval if deadline is None else min(interval, deadline - now)
+                time.sleep(max(pause, 0.0))
+        finally:
+            if shown:
+                sys.stderr.write("\n")
+                sys.stderr.flush()
 
     def compare(self, grids: list[int], bodies: list[str] | None = None,
                 truncate: bool = False, kind: str = "best") -> dict[str, Any]:
@@ -456,6 +540,11 @@ def _progress_line(g: dict[str, Any], width: int = 24) -> str:
     states = ", ".join(f"{n} {state}" for state, n in g["states"].items() if n)
     return (f"grid {g['id']} [{'#' * filled}{'-' * (width - filled)}] "
             f"{done}/{total} trials ({states})")
+
+
+def _job_line(job: dict[str, Any]) -> str:
+    done, total = job["progress"]["done"], job["progress"]["total"]
+    return f"{job['kind']} of grid {job['grid_id']}: {job['state']} {done}/{total}"
 
 
 def read_grid_file(path: str | Path) -> dict[str, Any]:

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import warnings
 from pathlib import Path
 
-from api.cli.errors import UsageError
+from api.cli.errors import CliError, UsageError
 from service import bodies as svc
 
 
@@ -25,9 +27,10 @@ def register(subs: argparse._SubParsersAction) -> None:
     val = cmds.add_parser("validate", help="check a body file")
     val.add_argument("file")
     val.set_defaults(handler=_validate)
-    ren = cmds.add_parser("render", help="render a picture (MuJoCo offscreen)")
+    ren = cmds.add_parser("render", help="render a picture (MuJoCo offscreen: MUJOCO_GL=egl "
+                                          "or osmesa)")
     ren.add_argument("name")
-    ren.add_argument("--out", required=True, help="PNG file to write")
+    ren.add_argument("--out", required=True, help="PNG file to write (its folder must exist)")
     ren.add_argument("--width", type=int, default=640)
     ren.add_argument("--height", type=int, default=480)
     ren.set_defaults(handler=_render)
@@ -80,10 +83,46 @@ def _validate(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The values of MUJOCO_GL that render without a display.
+OFFSCREEN_GL = ("egl", "osmesa")
+
+
+def _gl_problem() -> str | None:
+    """Why rendering cannot work here, checked before a body is built: MuJoCo takes its
+    GL backend from MUJOCO_GL when it is first imported, and without one it wants a
+    display (glfw)."""
+    gl = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if gl in ("disable", "disabled", "off", "false", "0"):
+        return f"MUJOCO_GL={gl} turns rendering off: set MUJOCO_GL=egl (or osmesa)"
+    if not gl and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return ("rendering needs an OpenGL backend: set MUJOCO_GL=egl (or osmesa) for "
+                "offscreen rendering, e.g. MUJOCO_GL=egl nursery bodies render ...")
+    return None
+
+
 def _render(args: argparse.Namespace) -> int:
     if not (16 <= args.width <= 4096 and 16 <= args.height <= 4096):
         raise UsageError("--width and --height must lie within 16..4096")
-    png = svc.render_body_png(_load(args.name), args.width, args.height)
-    Path(args.out).write_bytes(png)
+    out = Path(args.out)
+    if out.is_dir():
+        raise UsageError(f"--out {args.out} is a folder: give the PNG file to write")
+    if not out.parent.is_dir():  # before the render, which takes a while
+        raise UsageError(f"no such folder: {out.parent}")
+    problem = _gl_problem()
+    if problem:
+        raise UsageError(problem)
+    body = _load(args.name)
+    try:
+        with warnings.catch_warnings():  # glfw warns on stderr before it fails
+            warnings.simplefilter("ignore")
+            png = svc.render_body_png(body, args.width, args.height)
+    except Exception as exc:  # noqa: BLE001 - MuJoCo's GL errors have no common base
+        gl = os.environ.get("MUJOCO_GL") or "unset"
+        raise CliError(f"cannot render {args.name} (MUJOCO_GL={gl}): "
+                       f"{type(exc).__name__}: {' '.join(str(exc).split())}") from None
+    try:
+        out.write_bytes(png)
+    except OSError as exc:
+        raise CliError(f"cannot write {args.out}: {exc.strerror or exc}") from None
     print(f"wrote {args.out} ({len(png)} bytes)")
     return 0

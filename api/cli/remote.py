@@ -21,7 +21,8 @@ import yaml
 
 from api.cli.client import Client, ClientSettings
 from api.cli.errors import CliError, UsageError
-from api.cli.progress import format_seconds
+from api.cli.progress import ProgressBar, format_seconds
+from api.client import JobFailed
 from service.analysis.numbers import format_number
 from service.bodies import RepeatedKey, load_unique_yaml
 
@@ -50,7 +51,9 @@ def register(subs: argparse._SubParsersAction) -> None:
 
     p = client_parser("submit", "submit a grid from a YAML or JSON file")
     p.add_argument("file")
-    p.add_argument("--wait", action="store_true", help="follow its progress until it ends")
+    p.add_argument("--wait", action="store_true",
+                   help="follow its progress until it ends; then exit 1 if any experiment "
+                        "failed, 3 if any was cancelled (and none failed), else 0")
     p.set_defaults(handler=_submit)
 
     p = client_parser("status", "progress of every grid, or of one grid and its experiments")
@@ -102,6 +105,9 @@ def register(subs: argparse._SubParsersAction) -> None:
     p.add_argument("--controllers", nargs="+", help="controllers to retest (default all)")
     p.add_argument("--at", type=float, metavar="SIGMA",
                    help="show the stored retest at this sigma (default: the newest)")
+    p.add_argument("--no-wait", action="store_true",
+                   help="with --sigma: print the retest job's id (-f json: the job) and "
+                        "exit, instead of following the job (GET /api/v1/jobs/ID)")
     p.add_argument("-f", "--format", choices=["table", "json"], default="table")
     p.set_defaults(handler=_retest)
     p = client_parser("report", "the grid's report: settings, provenance, tables, figures "
@@ -161,8 +167,24 @@ def _submit(args: argparse.Namespace) -> int:
     for warning in created.get("warnings", []):
         print(f"warning: {warning}", file=sys.stderr)
     if args.wait:
-        _watch(client, created["id"], interval=2.0)
+        return _ended(_watch(client, created["id"], interval=2.0)[0])
     return 0
+
+
+#: ``submit --wait``: the exit status of a grid that ended with failed or cancelled
+#: experiments (any failed: 1; else any cancelled: 3).
+EXIT_FAILED, EXIT_CANCELLED = 1, 3
+
+
+def _ended(g: dict[str, Any]) -> int:
+    """The exit status of a grid that has ended, with one line on stderr unless 0."""
+    failed, cancelled = g["states"]["failed"], g["states"]["cancelled"]
+    if not failed and not cancelled:
+        return 0
+    parts = [f"{n} {what}" for n, what in ((failed, "failed"), (cancelled, "cancelled")) if n]
+    print(f"error: grid {g['id']} ended with {' and '.join(parts)} of {g['experiments']} "
+          f"experiments (nursery status {g['id']})", file=sys.stderr)
+    return EXIT_FAILED if failed else EXIT_CANCELLED
 
 
 def _bar(done: int, total: int, width: int = 24) -> str:
@@ -201,7 +223,7 @@ def _print_status(client: Client, grid: int | None, rates: dict[int, float] | No
     """Prints the status; True while something is queued or running."""
     rates = rates or {}
     if grid is None:
-        grids = client.get(f"{API}/grids")["data"]
+        grids = client.grids()  # every page
         if not grids:
             print("no grids yet: nursery submit GRID.yaml")
         for g in grids:
@@ -209,17 +231,17 @@ def _print_status(client: Client, grid: int | None, rates: dict[int, float] | No
         return any(g["states"]["queued"] or g["states"]["running"] for g in grids)
     g = client.get(f"{API}/grids/{grid}")
     print(_grid_line(g, rates.get(g["id"]) or rate_since_created(g)))
-    for e in client.get(f"{API}/experiments", grid_id=grid)["data"]:
+    for e in client.experiments(grid=grid):  # every page
         print(_experiment_line(e))
     return bool(g["states"]["queued"] or g["states"]["running"])
 
 
-def _watch(client: Client, grid: int | None, interval: float) -> None:
-    """Redraws the status until nothing is left to run; time left from the trial rate."""
+def _watch(client: Client, grid: int | None, interval: float) -> list[dict[str, Any]]:
+    """Redraws the status until nothing is left to run; time left from the trial rate.
+    Returns the grids as they ended."""
     first: dict[int, tuple[float, int]] = {}
     while True:
-        grids = ([client.get(f"{API}/grids/{grid}")] if grid is not None
-                 else client.get(f"{API}/grids")["data"])
+        grids = [client.grid(grid)] if grid is not None else client.grids()
         now = time.monotonic()
         rates = {}
         for g in grids:
@@ -231,7 +253,7 @@ def _watch(client: Client, grid: int | None, interval: float) -> None:
         active = _print_status(client, grid, rates)
         sys.stdout.flush()
         if not active:
-            return
+            return [client.grid(grid)] if grid is not None else grids
         time.sleep(interval)
 
 
@@ -273,13 +295,13 @@ def _experiments(args: argparse.Namespace) -> int:
     if args.format == "csv":
         _experiments_csv(_client(args), args.grid, args.state)
         return 0
-    rows = _client(args).get(f"{API}/experiments", grid_id=args.grid, state=args.state)
+    rows = _client(args).experiments(grid=args.grid, state=args.state)  # every page
     if args.format == "json":
-        print(json.dumps(rows["data"], indent=2))
+        print(json.dumps(rows, indent=2))
     else:
-        for e in rows["data"]:
+        for e in rows:
             print(_experiment_line(e).strip())
-        print(f"{rows['count']} experiments")
+        print(f"{len(rows)} experiments")
     return 0
 
 
@@ -450,6 +472,33 @@ def _retest_lines(grid: int, got: dict[str, Any]) -> list[str]:
     return lines
 
 
+def follow_job(client: Client, job: dict[str, Any], interval: float = 1.0) -> dict[str, Any]:
+    """Waits for a job (a retest) with a progress line on stderr; returns it completed.
+
+    Raises:
+        CliError: the job failed (its error in the line).
+    """
+    bar = ProgressBar(job["progress"]["total"], unit="replay")
+    label = f"retest of grid {job['grid_id']}: "
+    started: list[float] = []
+
+    def show(j: dict[str, Any]) -> None:
+        if j["state"] == "queued":
+            bar.update(0, 0.0, None, label=label + "queued, ")
+            return
+        if not started:
+            started.append(time.monotonic())
+        bar.total = j["progress"]["total"]
+        bar.update(j["progress"]["done"], time.monotonic() - started[0], None, label=label)
+
+    try:
+        return client.wait_job(job, progress=show, interval=interval)
+    except JobFailed as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        bar.close()
+
+
 def _retest(args: argparse.Namespace) -> int:
     starting = args.sigma is not None
     if not starting and (args.repeats is not None or args.controllers):
@@ -464,11 +513,16 @@ def _retest(args: argparse.Namespace) -> int:
             body["repeats"] = args.repeats
         if args.controllers:
             body["controllers"] = args.controllers
-        settings = ClientSettings()
-        # the service answers once every replay is done: minutes, not seconds
-        client = Client(args.url or settings.url, settings.token, timeout=3600.0)
-        got = client.post(f"{API}/grids/{args.grid}/retest", body)
+        client = _client(args)
+        job = client.post(f"{API}/grids/{args.grid}/retest", body)  # a job: 202 at once
+        if args.no_wait:
+            print(json.dumps(job, indent=2) if args.format == "json" else job["id"])
+            return 0
+        done = follow_job(client, job)
+        got = client.get(done["result_url"])
     else:
+        if args.no_wait:
+            raise UsageError("--no-wait goes with --sigma (a retest to start)")
         at = None if args.at is None else _sigma_arg("--at", args.at)
         got = _client(args).get(f"{API}/grids/{args.grid}/retest", sigma=at)
     if args.format == "json":

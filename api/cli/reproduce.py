@@ -21,6 +21,7 @@ from typing import Any
 from api.cli.client import Client, ClientSettings
 from api.cli.errors import CliError, UsageError
 from api.cli.progress import ProgressBar
+from api.cli.remote import follow_job
 
 API = "/api/v1"
 THESIS_BODIES = ["spider", "gecko", "snake", "babyA", "babyB", "6677"]
@@ -114,7 +115,7 @@ def embedded_service() -> Iterator[str]:
 
 
 def _find_or_submit(client: Client, request: dict[str, Any]) -> int:
-    for g in client.get(f"{API}/grids")["data"]:
+    for g in client.grids():  # every page: a grid past the first page is found too
         if g["name"] == request["name"]:
             print(f"grid {g['id']} ({request['name']}) found: resuming it")
             return int(g["id"])
@@ -148,7 +149,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     settings = ClientSettings()
     with contextlib.ExitStack() as stack:
         url = args.url or stack.enter_context(embedded_service())
-        client = Client(url, settings.token, timeout=3600.0)
+        # the figures and reports of a large grid take a while to make
+        client = Client(url, settings.token, timeout=600.0)
         grid_id = _find_or_submit(client, request)
         grid = _follow(client, grid_id)
         states = grid["states"]
@@ -158,9 +160,10 @@ def _reproduce(args: argparse.Namespace) -> int:
         stats = client.get(f"{API}/grids/{grid_id}/stats")
         chosen = retest_controllers(stats, args.controllers, args.retest_all)
         print(f"retest: {', '.join(chosen)} with sigma {args.sigma}, {args.repeats} repeats")
-        client.post(f"{API}/grids/{grid_id}/retest", {"sigma": args.sigma,
-                                                       "controllers": chosen,
-                                                       "repeats": args.repeats})
+        job = client.post(f"{API}/grids/{grid_id}/retest", {"sigma": args.sigma,
+                                                             "controllers": chosen,
+                                                             "repeats": args.repeats})
+        follow_job(client, job)  # a job on the service: waited for, its replays counted
         for name in FIGURES:
             for fmt in ("png", "svg"):
                 data = client.get_bytes(f"{API}/grids/{grid_id}/figures/{name}.{fmt}")

@@ -33,6 +33,18 @@ def _all_done(c: httpx.Client, gid: int):
     return g if st["completed"] + st["failed"] + st["cancelled"] == g["experiments"] else None
 
 
+def _retest(c: httpx.Client, gid: int, body: dict) -> httpx.Response:
+    """A retest job, started and waited for; its result as ``result_url`` answers it."""
+    r = c.post(f"/api/v1/grids/{gid}/retest", json=body)
+    assert r.status_code == 202, r.text
+    url = f"/api/v1/jobs/{r.json()['id']}"
+    job = wait_for(lambda: (j := c.get(url).json())["state"] in ("completed", "failed") and j,
+                   180, 0.2)
+    assert job["state"] == "completed", job
+    assert job["progress"]["done"] == job["progress"]["total"] > 0
+    return c.get(job["result_url"])
+
+
 def test_small_grid_end_to_end(ray_address, tmp_path):
     n = Nursery(settings_for(tmp_path))
     app = create_app(nursery=n)
@@ -92,14 +104,13 @@ def test_small_grid_end_to_end(ray_address, tmp_path):
         assert_equal_to_reference(rows, reference_trials(e))
 
         # the noise retest replays each best trial on the workers
-        r = c.post(f"/api/v1/grids/{gid}/retest", json={"noise_sigma": 0.0, "repeats": 1})
+        r = _retest(c, gid, {"noise_sigma": 0.0, "repeats": 1})
         assert r.status_code == 200, r.text
         rows = r.json()["data"]
         assert len(rows) == 4 and r.json()["sigma"] == 0.0
         for row in rows:  # without noise a replay reproduces the original exactly
             assert row["noisy_fitness"] == row["original_fitness"]
-        r = c.post(f"/api/v1/grids/{gid}/retest",
-                   json={"noise_sigma": 0.05, "noise_seed": 1, "repeats": 2})
+        r = _retest(c, gid, {"noise_sigma": 0.05, "noise_seed": 1, "repeats": 2})
         assert r.status_code == 200 and r.json()["count"] == 8
         got = c.get(f"/api/v1/grids/{gid}/retest?noise_sigma=0.05").json()
         assert (got["sigma"], got["repeats"], got["count"]) == (0.05, 2, 8)
@@ -110,8 +121,7 @@ def test_small_grid_end_to_end(ray_address, tmp_path):
             noisy.setdefault(row["experiment_id"], set()).add(row["noisy_fitness"])
         assert any(len(v) == 2 for v in noisy.values()), noisy
         # the issue's request shape: sigma and a choice of controllers
-        r = c.post(f"/api/v1/grids/{gid}/retest",
-                   json={"sigma": 0.1, "controllers": ["open_loop"], "repeats": 2})
+        r = _retest(c, gid, {"sigma": 0.1, "controllers": ["open_loop"], "repeats": 2})
         assert r.status_code == 200, r.text
         assert r.json()["count"] == 4
         assert {row["controller"] for row in r.json()["data"]} == {"open_loop"}

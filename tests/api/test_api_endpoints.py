@@ -13,7 +13,13 @@ from api.app import create_app
 from db import store
 from service.dispatcher import Dispatcher
 from service.nursery import Nursery
-from tests.service.support import FakeLauncher, ServerThread, fake_record, settings_for
+from tests.service.support import (
+    FakeLauncher,
+    ServerThread,
+    fake_record,
+    settings_for,
+    wait_for,
+)
 
 TINY = "name: tiny\ncore:\n  front:\n    type: hinge\n    rotation: 0\n"
 GRID = {
@@ -346,8 +352,11 @@ def replays(monkeypatch):
 
     batches: list[list] = []
 
-    def fake(_settings, jobs):
+    def fake(_settings, jobs, *, progress=None, timeout=None):
+        assert timeout is not None  # a retest job never waits on the workers unbounded
         batches.append(list(jobs))
+        if progress is not None:
+            progress(len(jobs), len(jobs))
         out = []
         for j in jobs:
             u = (j.noise_seed % 1000) / 1000 - 0.5
@@ -375,14 +384,34 @@ def retest_count(n: Nursery, grid_id: int) -> int:
         return len(store.list_retests(s, grid_id=grid_id))
 
 
+def wait_job(c: httpx.Client, job: dict, timeout: float = 60.0) -> dict:
+    """Polls ``GET /api/v1/jobs/{id}`` until the job has ended; returns it."""
+    return wait_for(lambda: (j := c.get(f"/api/v1/jobs/{job['id']}").json())["state"]
+                    in ("completed", "failed") and j, timeout, 0.02)
+
+
+def retest(c: httpx.Client, gid: int, body: dict) -> httpx.Response:
+    """POSTs a retest (a job: 202), waits for it and answers its result (the stored
+    retest of its sigma) as the GET at its ``result_url`` answers it."""
+    r = c.post(f"/api/v1/grids/{gid}/retest", json=body)
+    assert r.status_code == 202, r.text
+    job = r.json()
+    assert r.headers["location"] == f"/api/v1/jobs/{job['id']}"
+    assert (job["kind"], job["grid_id"], job["result_url"]) == ("retest", gid, None)
+    done = wait_job(c, job)
+    assert done["state"] == "completed", done
+    assert done["progress"]["done"] == done["progress"]["total"] > 0
+    assert done["result_url"].startswith(f"/api/v1/grids/{gid}/retest?sigma=")
+    return c.get(done["result_url"])
+
+
 def test_retest_shows_one_sigma_newest_by_default(served, finished_grid, replays):
     n, c = served
     gid = finished_grid["id"]
-    r = c.post(f"/api/v1/grids/{gid}/retest", json={"sigma": 0.1, "repeats": 2})
+    r = retest(c, gid, {"sigma": 0.1, "repeats": 2})
     assert r.status_code == 200, r.text
     assert (r.json()["sigma"], r.json()["repeats"], r.json()["count"]) == (0.1, 2, 8)
-    r = c.post(f"/api/v1/grids/{gid}/retest",
-               json={"sigma": 0.05, "repeats": 3, "controllers": ["open_loop"]})
+    r = retest(c, gid, {"sigma": 0.05, "repeats": 3, "controllers": ["open_loop"]})
     assert r.status_code == 200, r.text
 
     got = c.get(f"/api/v1/grids/{gid}/retest").json()  # the newest sigma: 0.05
@@ -428,7 +457,7 @@ def test_retest_repeats_are_rows_with_their_own_noise(served, finished_grid, rep
 
     n, c = served
     gid = finished_grid["id"]
-    r = c.post(f"/api/v1/grids/{gid}/retest", json={"sigma": 0.05, "repeats": 4, "noise_seed": 3})
+    r = retest(c, gid, {"sigma": 0.05, "repeats": 4, "noise_seed": 3})
     assert r.status_code == 200, r.text
     assert len(replays) == 1 and len(replays[0]) == 4 * 4  # all submitted at once
     rows = r.json()["data"]
@@ -456,10 +485,9 @@ def test_retest_again_at_one_sigma_replaces_every_repeat(served, finished_grid, 
     n, c = served
     gid = finished_grid["id"]
     for body in ({"sigma": 0.1, "repeats": 5}, {"sigma": 0.2}):
-        assert c.post(f"/api/v1/grids/{gid}/retest", json=body).status_code == 200
+        assert retest(c, gid, body).status_code == 200
     assert retest_count(n, gid) == 4 * 5 * 2
-    r = c.post(f"/api/v1/grids/{gid}/retest",
-               json={"sigma": 0.1, "repeats": 2, "controllers": ["imc_vanilla"]})
+    r = retest(c, gid, {"sigma": 0.1, "repeats": 2, "controllers": ["imc_vanilla"]})
     assert r.status_code == 200
     got = r.json()
     rows = {(row["controller"], row["repeat"]) for row in got["data"]}

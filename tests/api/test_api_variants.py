@@ -68,7 +68,10 @@ def test_two_variants_end_to_end(ray_address, tmp_path):
         assert len(curves) == 4 and {x["variant"] for x in curves} == {"thesis", "fast"}
 
         r = c.post(f"/api/v1/grids/{gid}/retest", json={"sigma": 0.05, "repeats": 1})
-        assert r.status_code == 200, r.text
+        assert r.status_code == 202, r.text  # a job: followed at /api/v1/jobs/{id}
+        job = wait_for(lambda: (j := c.get(f"/api/v1/jobs/{r.json()['id']}").json())["state"]
+                       in ("completed", "failed") and j, 180, 0.2)
+        assert job["state"] == "completed", job
         retest = c.get(f"/api/v1/grids/{gid}/retest").json()
         assert {x["variant"] for x in retest["data"]} == {"thesis", "fast"}
 

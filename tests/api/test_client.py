@@ -150,6 +150,21 @@ def test_retest_reads_none_then_runs_one(nursery, finished) -> None:
         nursery.retest(finished["id"], controllers=["open_loop"])
 
 
+def test_retest_without_waiting_answers_the_job_to_follow(nursery, finished) -> None:
+    job = nursery.retest(finished["id"], sigma=0.1, repeats=1, wait=False)
+    assert job["kind"] == "retest" and job["state"] in ("queued", "running")
+    assert job["progress"]["total"] == 2
+    seen: list[str] = []
+    done = nursery.wait_job(job, progress=lambda j: seen.append(j["state"]), interval=0.1)
+    assert done["state"] == "completed" and seen[-1] == "completed"
+    assert done["progress"] == {"done": 2, "total": 2}
+    got = nursery.get(done["result_url"])
+    assert got["sigma"] == pytest.approx(0.1) and got["count"] == 2
+    assert nursery.job(done["id"]) == done
+    with pytest.raises(NotFoundError):
+        nursery.job("0" * 32)
+
+
 def test_typed_errors_carry_the_services_message(nursery, finished) -> None:
     with pytest.raises(NotFoundError) as missing:
         nursery.grid(999_999)

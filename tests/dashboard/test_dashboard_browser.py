@@ -14,6 +14,7 @@ import pytest
 
 from service.analysis.numbers import format_number, format_p
 from tests.dashboard.conftest import MIXED_GRID, SCREENSHOTS, TINY_GRID, finished
+from tests.service.support import wait_for
 
 TRIALS = TINY_GRID["trials"]
 WAIT_MS = 20_000
@@ -625,9 +626,11 @@ def test_grid_page_retest_names_its_sigma_and_switches_between_sigmas(tab, servi
     from tests.dashboard.conftest import SCREENSHOTS
 
     gid = service.grid["id"]
-    r = service.client.post(f"/api/v1/grids/{gid}/retest", json={"sigma": 0.05, "repeats": 2},
-                            timeout=300)
-    assert r.status_code == 200, r.text
+    r = service.client.post(f"/api/v1/grids/{gid}/retest", json={"sigma": 0.05, "repeats": 2})
+    assert r.status_code == 202, r.text
+    job = wait_for(lambda: (j := service.client.get(f"/api/v1/jobs/{r.json()['id']}").json())
+                   ["state"] in ("completed", "failed") and j, 300, 0.2)
+    assert job["state"] == "completed", job
     asked: list[str] = []
     tab.page.on("request", lambda req: asked.append(req.url))
     open_page(tab, service, f"#/grids/{gid}")

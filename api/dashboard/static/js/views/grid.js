@@ -239,8 +239,8 @@ export function gridView(root, id) {
   // GET /grids/{id}/retest[?sigma=] answers the stored retest of one noise sigma
   // (default: the newest): {sigma, sigmas, repeats, data, count, analysis}. Two sigmas
   // never share an analysis, so the section names the one it shows and, when the grid
-  // has several, offers the others. POST runs a retest (replays every completed
-  // experiment's best trial `repeats` times; blocks until done).
+  // has several, offers the others. POST starts a retest as a job (202: replays every
+  // completed experiment's best trial `repeats` times); GET /jobs/{id} follows it.
   let retestRunning = false;
   let gridFinished = false;
   let retestSigma = null; // the sigma chosen in the select; null: the newest
@@ -269,6 +269,28 @@ export function gridView(root, id) {
     return { body: { sigma, repeats } };
   }
 
+  const JOB_POLL_MS = 1000;
+  const pause = (ms) => new Promise((resolve) => window.setTimeout(resolve, ms));
+
+  /** Follows a retest job (GET /jobs/{id}) until it ends, its progress on the button;
+   * resolves to the ended job, or null once the page has moved on. A service that
+   * does not answer for a moment is asked again. */
+  async function followJob(job) {
+    while (job.state === "queued" || job.state === "running") {
+      const { done, total } = job.progress;
+      retestButton.textContent =
+        job.state === "queued" ? "queued behind other retests…" : `replaying the best trials with noise… ${done}/${total}`;
+      await pause(JOB_POLL_MS);
+      if (!retest.el.isConnected) return null;
+      try {
+        job = await api(`/jobs/${job.id}`);
+      } catch (err) {
+        if (!(err instanceof ApiError && err.status === 0)) throw err;
+      }
+    }
+    return job;
+  }
+
   async function runRetest() {
     const { body, problem } = newRetest();
     if (problem) {
@@ -279,11 +301,22 @@ export function gridView(root, id) {
     retestButton.disabled = true;
     retestButton.textContent = "replaying the best trials with noise…";
     try {
-      await api(`/grids/${id}/retest`, { method: "POST", body });
-      retestSigma = null; // show what just ran: it is the newest now
+      const job = await followJob(await api(`/grids/${id}/retest`, { method: "POST", body }));
+      if (job === null) return;
+      if (job.state === "failed") {
+        retest.body.append(note(`retest failed: ${job.error}`, "error"));
+        return;
+      }
+      // show what just ran: the sigma of its result (GET /grids/{id}/retest?sigma=...)
+      const sigma = new URL(job.result_url, window.location.href).searchParams.get("sigma");
+      retestSigma = sigma === null ? null : Number(sigma);
       await loadRetest();
     } catch (err) {
-      retest.body.append(failure(err, "retest"));
+      if (err instanceof ApiError && err.status === 404 && err.url.includes("/jobs/")) {
+        retest.body.append(note("the retest job is gone (the service restarted): run it again", "warn"));
+      } else {
+        retest.body.append(failure(err, "retest"));
+      }
     } finally {
       retestRunning = false;
       retestButton.disabled = false;
