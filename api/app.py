@@ -1,24 +1,26 @@
 """The app factory ``create_app(settings)`` and ``serve(settings)`` (uvicorn).
 
 The app's lifespan opens (and migrates) the database and, unless
-``settings.dispatch`` is False, starts Ray and the dispatcher; on shutdown it stops the
-dispatcher cleanly (running experiments stay ``running`` and resume on the next start).
+``settings.dispatch`` is False, takes the database's service lease and starts Ray and
+the dispatcher; on shutdown it stops the dispatcher cleanly (running experiments stay
+``running`` and resume on the next start) and releases the lease.
 """
 
 from __future__ import annotations
 
 import contextlib
-import hmac
 import logging
+import socket
+import sys
 from collections.abc import AsyncIterator
 
-from fastapi import APIRouter, FastAPI, Request
-from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
-from starlette.types import ASGIApp, Receive, Scope, Send
+from fastapi import APIRouter, FastAPI
 
-from service.errors import Conflict, InvalidInput, NotFound, RenderUnavailable
-from service.nursery import Nursery
+from api.errors import install_error_handlers
+from api.limits import RequestLimits
+from api.openapi import install_openapi
+from api.security import BearerAuth, HostGuard, OriginGuard, allowed_host_names
+from service.nursery import LeaseHeld, Nursery
 from service.settings import Settings, apply_process_environment
 
 log = logging.getLogger(__name__)
@@ -26,73 +28,7 @@ log = logging.getLogger(__name__)
 API_PREFIX = "/api/v1"
 OPEN_PATHS = ("/health",)
 
-
-class BearerAuth:
-    """Every request needs ``Authorization: Bearer <token>``, else 401, except
-    ``/health`` and the dashboard's page and static files (``open_paths``: a path
-    ending in ``/`` is a prefix, any other is exact).
-
-    An ASGI middleware rather than a dependency, so that the check comes before any
-    parsing of the request (a malformed body without a token is a 401, not a 422).
-    """
-
-    def __init__(self, app: ASGIApp, token: str, open_paths: tuple[str, ...] = OPEN_PATHS):
-        self.app = app
-        self.expected = f"Bearer {token}".encode()
-        self.exact = frozenset(p for p in open_paths if not p.endswith("/") or p == "/")
-        self.prefixes = tuple(p for p in open_paths if p.endswith("/") and p != "/")
-
-    def _open(self, path: str) -> bool:
-        return path in self.exact or path.startswith(self.prefixes)
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http" or self._open(scope.get("path", "")):
-            await self.app(scope, receive, send)
-            return
-        got = b""
-        for k, v in scope.get("headers", ()):
-            if k == b"authorization":
-                got = v
-                break
-        if not hmac.compare_digest(got, self.expected):
-            resp = JSONResponse(
-                {"detail": "missing or wrong bearer token"},
-                status_code=401,
-                headers={"WWW-Authenticate": "Bearer"},
-            )
-            await resp(scope, receive, send)
-            return
-        await self.app(scope, receive, send)
-
-
-def _install_error_handlers(app: FastAPI) -> None:
-    @app.exception_handler(NotFound)
-    async def _not_found(_req: Request, exc: NotFound) -> JSONResponse:
-        return JSONResponse({"detail": str(exc)}, status_code=404)
-
-    @app.exception_handler(Conflict)
-    async def _conflict(_req: Request, exc: Conflict) -> JSONResponse:
-        return JSONResponse({"detail": str(exc)}, status_code=409)
-
-    @app.exception_handler(RenderUnavailable)
-    async def _render(_req: Request, exc: RenderUnavailable) -> JSONResponse:
-        return JSONResponse({"detail": str(exc)}, status_code=503)
-
-    @app.exception_handler(InvalidInput)
-    async def _invalid(_req: Request, exc: InvalidInput) -> JSONResponse:
-        # The same shape as FastAPI's own validation errors.
-        detail = [{"loc": list(exc.loc), "msg": exc.msg, "type": "value_error"}]
-        return JSONResponse({"detail": detail}, status_code=422)
-
-    @app.exception_handler(RequestValidationError)
-    async def _validation(_req: Request, exc: RequestValidationError) -> JSONResponse:
-        detail = []
-        for e in exc.errors():
-            d = {"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type")}
-            if "input" in e and isinstance(e["input"], (str, int, float, bool, type(None))):
-                d["input"] = e["input"]
-            detail.append(d)
-        return JSONResponse({"detail": detail}, status_code=422)
+__all__ = ["API_PREFIX", "OPEN_PATHS", "BearerAuth", "create_app", "serve"]
 
 
 def _analysis_router() -> APIRouter | None:
@@ -147,10 +83,11 @@ def create_app(settings: Settings | None = None, *, nursery: Nursery | None = No
     )
     app.state.nursery = nursery if nursery is not None else Nursery(settings)
 
-    from api.routes import bodies, compare, experiments, exports, grids, health
+    from api.routes import bodies, compare, experiments, exports, grids, health, jobs
 
     api = APIRouter(prefix=API_PREFIX)
     api.include_router(grids.router)
+    api.include_router(jobs.router)
     api.include_router(experiments.router)
     api.include_router(bodies.router)
     api.include_router(exports.router)
@@ -160,20 +97,82 @@ def create_app(settings: Settings | None = None, *, nursery: Nursery | None = No
         api.include_router(analysis)
     app.include_router(api)
     app.include_router(health.router)
-    _install_error_handlers(app)
+    install_error_handlers(app)
     open_paths = OPEN_PATHS
     if settings.dashboard:
         open_paths += _mount_dashboard(app)
+    install_openapi(app, token=bool(settings.token), open_paths=OPEN_PATHS,
+                    api_prefix=API_PREFIX)
+    # The last added runs first: Host, then Origin, then the token, then the body.
+    app.add_middleware(RequestLimits, max_body_bytes=settings.max_body_bytes)
     if settings.token:
         app.add_middleware(BearerAuth, token=settings.token, open_paths=open_paths)
+    app.add_middleware(OriginGuard)
+    app.add_middleware(
+        HostGuard, allowed=allowed_host_names(settings.host, settings.allowed_hosts)
+    )
     return app
 
 
+def _bind(host: str, port: int) -> socket.socket:
+    """The listening address, bound now; a busy or forbidden one ends the process with
+    one line on stderr (exit status 1)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((host, port))
+    except OSError as exc:
+        sock.close()
+        raise SystemExit(f"error: cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+    return sock
+
+
+def _terminated(_signum: int, _frame: object) -> None:
+    """SIGTERM after uvicorn's graceful shutdown: uvicorn raises the signal again once it
+    has stopped; landing here makes that a clean exit (status 0)."""
+
+
 def serve(settings: Settings | None = None) -> None:
-    """Runs the app under uvicorn on ``settings.host:settings.port`` until stopped."""
+    """Runs the app under uvicorn on ``settings.host:settings.port`` until stopped.
+
+    A start that cannot work fails fast, with one line on stderr and exit status 1,
+    having started nothing: the port is bound first, then the database opened and its
+    service lease taken (another live service on the database refuses), and only then,
+    in the app's lifespan, are Ray and the dispatcher started.
+
+    SIGTERM (and Ctrl-C) stop it gracefully: the dispatcher commits the trials that
+    arrived and stops (running experiments stay ``running`` and resume on the next
+    start), the lease is released and the local Ray shut down; SIGTERM then exits 0.
+    """
+    import signal
+
     import uvicorn
 
     settings = settings or Settings()
     logging.basicConfig(level=settings.log_level.upper(), format="%(asctime)s %(name)s %(message)s")
-    app = create_app(settings)
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level=settings.log_level)
+    sock = _bind(settings.host, settings.port)
+    try:
+        nursery = Nursery(settings)
+        if settings.dispatch:
+            try:
+                nursery.acquire()
+            except LeaseHeld as exc:
+                nursery.close()
+                raise SystemExit(f"error: {exc}") from None
+        app = create_app(settings, nursery=nursery)
+        server = uvicorn.Server(
+            uvicorn.Config(app, host=settings.host, port=settings.port,
+                           log_level=settings.log_level)
+        )
+        # said once the port is bound and the lease taken: what is said is true
+        print(f"nursery serving on http://{settings.host}:{settings.port}/ "
+              f"(database {settings.db_url})", file=sys.stderr)
+        previous = signal.signal(signal.SIGTERM, _terminated)
+        try:
+            server.run(sockets=[sock])
+        finally:
+            nursery.close()
+            signal.signal(signal.SIGTERM, previous)
+    finally:
+        sock.close()

@@ -4,29 +4,83 @@
 from __future__ import annotations
 
 import datetime as dt
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from fastapi import Path, Query
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
 State = Literal["queued", "running", "completed", "failed", "cancelled"]
+
+#: The largest id the database can hold (a signed 64-bit INTEGER); an id up to it that
+#: is not stored is a 404, a larger one a 422 (it could never be stored).
+MAX_ID = 2**63 - 1
+
+
+def _utc(value: dt.datetime) -> dt.datetime:
+    """The database keeps naive UTC times; an answer says they are UTC (``...Z``)."""
+    if value.tzinfo is None:
+        return value.replace(tzinfo=dt.UTC)
+    return value.astimezone(dt.UTC)
+
+
+#: A time in UTC, serialised as ISO 8601 with ``Z``.
+UtcDateTime = Annotated[dt.datetime, AfterValidator(_utc)]
+
+GridId = Annotated[int, Path(ge=1, le=MAX_ID, description="the grid's id")]
+ExperimentId = Annotated[int, Path(ge=1, le=MAX_ID, description="the experiment's id")]
+GridIdFilter = Annotated[int | None, Query(ge=1, le=MAX_ID, description="only this grid's")]
+Offset = Annotated[int, Query(ge=0, le=MAX_ID, description="the first row")]
+
+
+def check_ids(ids: list[int], loc: tuple[str, ...], what: str = "grid") -> list[int]:
+    """``ids`` if each is at most :data:`MAX_ID`; else a 422 at ``loc``."""
+    from service.errors import InvalidInput
+
+    for i in ids:
+        if i > MAX_ID:
+            raise InvalidInput(loc, f"{what} id {i} is out of range (1..{MAX_ID})")
+    return ids
+
+
+class ValidationItem(BaseModel):
+    """One problem of a request: where (``loc``), what (``msg``), its kind (``type``)."""
+
+    loc: list[str | int]
+    msg: str
+    type: str
+    input: Any = None
+    ctx: dict[str, Any] | None = None
+
+
+class ErrorPublic(BaseModel):
+    """Every error answer: ``detail`` says what is wrong (a sentence, or a 422's list of
+    problems), ``code`` is a short name to branch on (``not_found``, ``conflict``,
+    ``validation_error``, ...; docs/service.md, "Errors")."""
+
+    detail: str | list[ValidationItem]
+    code: str
 
 
 class GridCreate(BaseModel):
     """A grid: one experiment per (body, controller, learner, variant, run)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [
+        {"name": "first", "bodies": ["spider"], "controllers": ["open_loop", "imc_vanilla"],
+         "runs": 2, "trials": 30, "trial_seconds": 10},
+    ]})
 
     name: str = Field(min_length=1, max_length=200)
     bodies: list[str] = Field(min_length=1, max_length=100)
     controllers: list[str] = Field(min_length=1, max_length=10)
     learners: list[str] = Field(default_factory=lambda: ["bo"], min_length=1, max_length=10)
-    runs: int = Field(default=10, ge=1, le=1000)
-    trials: int = Field(default=300, ge=1, le=10_000)
-    trial_seconds: float = Field(default=60.0, gt=0, le=600)
-    seed: int = Field(default=0, ge=0, le=2**31 - 1)
+    # Strict: a bool (or "10") is not a number here; true is not 1 run.
+    runs: int = Field(default=10, ge=1, le=1000, strict=True)
+    trials: int = Field(default=300, ge=1, le=10_000, strict=True)
+    trial_seconds: float = Field(default=60.0, gt=0, le=600, strict=True)
+    seed: int = Field(default=0, ge=0, le=2**31 - 1, strict=True)
     learner_options: dict[str, Any] = Field(default_factory=dict)
     controller_options: dict[str, Any] = Field(default_factory=dict)
-    target_direction: float = Field(default=0.0, allow_inf_nan=False)
+    target_direction: float = Field(default=0.0, allow_inf_nan=False, strict=True)
     servo: Literal["position", "revolve"] = Field(
         default="position",
         description="servo model: position (kp 3, the default) or revolve (velocity "
@@ -70,7 +124,7 @@ class GridPublic(BaseModel):
     servo: str = "position"
     servo_options: dict[str, Any] = Field(default_factory=dict)
     variants: list[dict[str, Any]] = Field(default_factory=list)
-    created_at: dt.datetime
+    created_at: UtcDateTime
     experiments: int
     states: StateCounts
     trials_done: int
@@ -109,9 +163,9 @@ class ExperimentPublic(BaseModel):
     failures: int
     worker_node: str | None
     provenance: dict[str, Any]
-    created_at: dt.datetime
-    started_at: dt.datetime | None
-    finished_at: dt.datetime | None
+    created_at: UtcDateTime
+    started_at: UtcDateTime | None
+    finished_at: UtcDateTime | None
     #: Names of the trials' parameters in their flat order (only on a single experiment).
     parameter_names: list[str] = []
 
@@ -122,7 +176,7 @@ class ExperimentsPublic(BaseModel):
 
 
 class ExtendRequest(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"trials": 50}]})
 
     trials: int = Field(ge=1, le=10_000)
 
@@ -135,9 +189,13 @@ class TrialsPublic(BaseModel):
 
 
 class BodyCreate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [
+        {"name": "hopper", "yaml": "name: hopper\ncore:\n  front:\n    type: hinge\n"
+                                   "    rotation: 0\n"},
+    ]})
 
-    name: str = Field(min_length=1, max_length=64)
+    # pydantic's (Rust) regex: "$" is the end of the text only, so "okname\n" fails.
+    name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
     yaml: str = Field(min_length=1, max_length=200_000)
 
 
@@ -156,6 +214,9 @@ class BodiesPublic(BaseModel):
 
 
 class Health(BaseModel):
-    status: Literal["ok"]
+    #: ``degraded`` while database writes fail, the Ray cluster is lost or the service
+    #: lease is in trouble; ``reason`` says which.
+    status: Literal["ok", "degraded"]
+    reason: str | None = None
     dispatcher: bool
     version: str

@@ -148,6 +148,11 @@ def migrate(engine: Engine) -> None:
                     )
                 coltype = col.type.compile(dialect=engine.dialect)
                 conn.execute(text(f'ALTER TABLE {table.name} ADD COLUMN "{col.name}" {coltype}'))
+            # an index added to an existing table (create_all only makes new tables')
+            indexes = {ix["name"] for ix in inspect(conn).get_indexes(table.name)}
+            for index in table.indexes:
+                if index.name not in indexes:
+                    index.create(conn)
         row = conn.execute(select(Meta.value).where(Meta.key == "schema_version")).first()
         if row is None:
             conn.execute(

@@ -1,4 +1,5 @@
-"""SQLAlchemy 2 models: grids, experiments, trials, retests and custom bodies.
+"""SQLAlchemy 2 models: grids, experiments, trials, retests, custom bodies and the
+service lease.
 
 Storage choices (see docs/performance.md):
     * a trial's parameters are one float64 blob (``params``; 8 bytes a weight, bit-exact,
@@ -29,6 +30,7 @@ from sqlalchemy import (
     LargeBinary,
     String,
     Text,
+    text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
@@ -53,6 +55,7 @@ TRIAL_METRICS = (
     "tracking_error",
     "prediction_error",
     "saturation",
+    "unstable",
     "wall_physics",
     "wall_controller",
     "wall_learner",
@@ -167,7 +170,12 @@ class Experiment(Base):
 
 class Trial(Base):
     __tablename__ = "trials"
-    __table_args__ = (Index("ix_trials_curve", "experiment_id", "number", "fitness"),)
+    __table_args__ = (
+        Index("ix_trials_curve", "experiment_id", "number", "fitness"),
+        # Partial: only the (rare) trials with unstable physics, which the curves flag.
+        Index("ix_trials_unstable", "experiment_id", "number",
+              sqlite_where=text("unstable > 0"), postgresql_where=text("unstable > 0")),
+    )
 
     experiment_id: Mapped[int] = mapped_column(
         ForeignKey("experiments.id", ondelete="CASCADE"), primary_key=True
@@ -183,6 +191,9 @@ class Trial(Base):
     tracking_error: Mapped[float | None] = mapped_column(Float, nullable=True)
     prediction_error: Mapped[float | None] = mapped_column(Float, nullable=True)
     saturation: Mapped[float | None] = mapped_column(Float, nullable=True)
+    #: MuJoCo's bad-physics warnings in the trial (0 normally; NULL in rows stored
+    #: before it was counted): > 0 marks a trial whose fitness came from unstable physics.
+    unstable: Mapped[int | None] = mapped_column(Integer, nullable=True)
     wall_physics: Mapped[float | None] = mapped_column(Float, nullable=True)
     wall_controller: Mapped[float | None] = mapped_column(Float, nullable=True)
     wall_learner: Mapped[float | None] = mapped_column(Float, nullable=True)
@@ -214,6 +225,26 @@ class Retest(Base):
     original_d_dir: Mapped[float | None] = mapped_column(Float, nullable=True)
     original_d_dev: Mapped[float | None] = mapped_column(Float, nullable=True)
     created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=utcnow)
+
+
+class ServiceLease(Base):
+    """Which service process dispatches on this database: at most one row (``id`` 1).
+
+    The holder renews ``heartbeat_at`` (UTC, the holder's clock) while it runs and
+    deletes the row on a clean stop; another service refuses to start while the row is
+    fresh and takes it over (compare-and-set on ``holder`` and ``heartbeat_at``) once it
+    is stale.
+    """
+
+    __tablename__ = "service_lease"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    #: A random token of the holding process (changes with every start).
+    holder: Mapped[str] = mapped_column(String(40))
+    host: Mapped[str] = mapped_column(String(255))
+    pid: Mapped[int] = mapped_column(Integer)
+    started_at: Mapped[dt.datetime] = mapped_column(DateTime)
+    heartbeat_at: Mapped[dt.datetime] = mapped_column(DateTime)
 
 
 class CustomBody(Base):

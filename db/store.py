@@ -25,6 +25,7 @@ from db.models import (
     Experiment,
     Grid,
     Retest,
+    ServiceLease,
     Trial,
     pack_params,
     unpack_params,
@@ -279,6 +280,97 @@ def fail_or_retry(
     return new if res.rowcount == 1 else None
 
 
+def running_launches(session: Session) -> dict[int, str | None]:
+    """``{id: run_token}`` of every ``running`` experiment."""
+    rows = session.execute(
+        select(Experiment.id, Experiment.run_token).where(Experiment.state == RUNNING)
+    ).all()
+    return {int(i): t for i, t in rows}
+
+
+def requeue_launch(session: Session, experiment_id: int, token: str | None, reason: str) -> bool:
+    """The launch ``token`` is gone without an outcome of its own (a lost message, a
+    dead stream, a lost cluster): back to ``queued``, to resume from the last committed
+    trial. Not counted as a failure. Returns False if the launch was stale."""
+    cond = [Experiment.id == experiment_id, Experiment.state == RUNNING]
+    cond.append(Experiment.run_token.is_(None) if token is None else Experiment.run_token == token)
+    res = session.execute(
+        update(Experiment)
+        .where(*cond)
+        .values(state=QUEUED, run_token=None, queued_at=utcnow(), reason=reason)
+        .execution_options(synchronize_session=False)
+    )
+    return res.rowcount == 1
+
+
+# ---------------------------------------------------------------- the service lease
+
+LEASE_ID = 1
+_LEASE_COLUMNS = ("holder", "host", "pid", "started_at", "heartbeat_at")
+
+
+def get_lease(session: Session) -> dict[str, Any] | None:
+    """The lease row as a dict (``holder, host, pid, started_at, heartbeat_at``), or None."""
+    cols = [getattr(ServiceLease, k) for k in _LEASE_COLUMNS]
+    row = session.execute(select(*cols).where(ServiceLease.id == LEASE_ID)).first()
+    return None if row is None else dict(zip(_LEASE_COLUMNS, row, strict=True))
+
+
+def insert_lease(session: Session, *, holder: str, host: str, pid: int, now: Any) -> None:
+    """Takes the free lease (no row). Raises ``IntegrityError`` (at flush or commit) if
+    another process inserted it first."""
+    session.execute(
+        ServiceLease.__table__.insert().values(
+            id=LEASE_ID, holder=holder, host=host, pid=pid, started_at=now, heartbeat_at=now
+        )
+    )
+
+
+def replace_lease(
+    session: Session,
+    *,
+    old_holder: str,
+    old_heartbeat: Any,
+    holder: str,
+    host: str,
+    pid: int,
+    now: Any,
+) -> bool:
+    """Takes over the lease as read (compare-and-set on its holder and heartbeat)."""
+    res = session.execute(
+        update(ServiceLease)
+        .where(
+            ServiceLease.id == LEASE_ID,
+            ServiceLease.holder == old_holder,
+            ServiceLease.heartbeat_at == old_heartbeat,
+        )
+        .values(holder=holder, host=host, pid=pid, started_at=now, heartbeat_at=now)
+        .execution_options(synchronize_session=False)
+    )
+    return res.rowcount == 1
+
+
+def renew_lease(session: Session, holder: str, now: Any) -> bool:
+    """The holder's heartbeat; False if the lease is no longer ``holder``'s."""
+    res = session.execute(
+        update(ServiceLease)
+        .where(ServiceLease.id == LEASE_ID, ServiceLease.holder == holder)
+        .values(heartbeat_at=now)
+        .execution_options(synchronize_session=False)
+    )
+    return res.rowcount == 1
+
+
+def release_lease(session: Session, holder: str) -> bool:
+    """Gives the lease up (deletes the row if ``holder`` still holds it)."""
+    res = session.execute(
+        delete(ServiceLease)
+        .where(ServiceLease.id == LEASE_ID, ServiceLease.holder == holder)
+        .execution_options(synchronize_session=False)
+    )
+    return res.rowcount == 1
+
+
 # -------------------------------------------------------------------------- trials
 
 _COMMIT_OK = "ok"
@@ -486,6 +578,20 @@ def grid_fitness_rows(
         select(*columns)
         .where(
             Trial.experiment_id.in_(select(Experiment.id).where(Experiment.grid_id == grid_id))
+        )
+        .order_by(Trial.experiment_id, Trial.number)
+    )
+    return [tuple(r) for r in session.execute(q)]
+
+
+def grid_unstable_trials(session: Session, grid_id: int) -> list[tuple[int, int, int]]:
+    """``(experiment_id, number, unstable)`` of the grid's trials whose physics MuJoCo
+    warned about (served by the partial index ``ix_trials_unstable``)."""
+    q = (
+        select(Trial.experiment_id, Trial.number, Trial.unstable)
+        .where(
+            Trial.experiment_id.in_(select(Experiment.id).where(Experiment.grid_id == grid_id)),
+            Trial.unstable > 0,
         )
         .order_by(Trial.experiment_id, Trial.number)
     )

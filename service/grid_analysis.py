@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import hashlib
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 from sqlalchemy import select
 
@@ -41,7 +43,9 @@ def trial_rows(
     """``(rows, trials_total)``: a DataFrame with one row per trial of the grid
     (experiment_id, body, controller, learner, variant, run, number, fitness; the columns
     ``service.analysis`` takes, and ``tracking_error`` when asked for, NaN where a trial
-    has none: it costs a read of the table, where the rest comes from an index), and
+    has none: it costs a read of the table, where the rest comes from an index; and
+    ``unstable``, MuJoCo's bad-physics warnings, 0 for most trials, from a partial
+    index of the flagged ones), and
     each experiment's intended number of trials."""
     import pandas as pd
 
@@ -52,8 +56,13 @@ def trial_rows(
             for e in s.scalars(select(Experiment).where(Experiment.grid_id == grid_id))
         }
         fit = store.grid_fitness_rows(s, grid_id, tracking_error=tracking_error)
+        unstable = store.grid_unstable_trials(s, grid_id)
     extra = ["tracking_error"] if tracking_error else []
     frame = pd.DataFrame(fit, columns=["experiment_id", "number", "fitness", *extra])
+    flags = pd.DataFrame(unstable, columns=["experiment_id", "number", "unstable"])
+    frame = frame.merge(flags, on=["experiment_id", "number"], how="left")
+    frame["unstable"] = frame["unstable"].fillna(0).astype(int)
+    extra.append("unstable")
     frame = frame[frame["fitness"].notna()]
     if tracking_error:
         frame["tracking_error"] = pd.to_numeric(frame["tracking_error"], errors="coerce")
@@ -208,55 +217,155 @@ def retest_noise_seed(noise_seed: int, experiment_seed: int, repeat: int = 0) ->
     return int.from_bytes(hashlib.sha256(key.encode()).digest()[:4], "big") & 0x7FFFFFFF
 
 
-def replay_jobs(settings: Settings, jobs: list[ReplayJob]) -> list[dict[str, Any]]:
+class ReplayFailed(RuntimeError):
+    """A replay of a retest failed on the workers (the message says which and why)."""
+
+
+class ReplayTimeout(ReplayFailed, TimeoutError):
+    """A retest's replays were not all back within their time."""
+
+
+#: How often :func:`replay_jobs` looks at its replays (and reports progress).
+REPLAY_POLL_SECONDS = 0.5
+
+
+def replay_jobs(
+    settings: Settings,
+    jobs: list[ReplayJob],
+    *,
+    progress: Callable[[int, int], None] | None = None,
+    timeout: float | None = None,
+) -> list[dict[str, Any]]:
     """Runs every replay on the workers, all submitted at once (one task per experiment
-    and repeat); the results in the order of ``jobs``."""
+    and repeat); the results in the order of ``jobs``.
+
+    Never blocks on Ray without a bound: it waits (``ray.wait``) at most
+    :data:`REPLAY_POLL_SECONDS` at a time, calling ``progress(done, total)`` as replays
+    come back, until all are back or ``timeout`` seconds have passed.
+
+    Raises:
+        ReplayFailed: a replay failed (the replays still out are cancelled, their
+            workers stopped).
+        ReplayTimeout: ``timeout`` passed first (the replays still out are cancelled).
+    """
     from service import runtime  # imports Ray after setting its environment
 
+    ray = runtime.ray
     runtime.init_ray(settings)
+    total = len(jobs)
     refs = [
         runtime.replay_task.remote(j.spec, j.params, j.checkpoint, j.noise_sigma, j.noise_seed)
         for j in jobs
     ]
-    return list(runtime.ray.get(refs))
+    where = {ref: i for i, ref in enumerate(refs)}
+    results: list[dict[str, Any] | None] = [None] * total
+    pending = list(refs)
+    deadline = None if timeout is None else time.monotonic() + timeout
+    done = 0
+    if progress is not None:
+        progress(0, total)
+    try:
+        while pending:
+            wait = REPLAY_POLL_SECONDS
+            if deadline is not None:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise ReplayTimeout(
+                        f"{len(pending)} of {total} replays still running after {timeout:g} s"
+                    )
+                wait = min(wait, left)
+            ready, pending = ray.wait(pending, num_returns=len(pending), timeout=wait)
+            for ref in ready:
+                i = where[ref]
+                try:
+                    results[i] = ray.get(ref)
+                except ray.exceptions.RayError as exc:
+                    j = jobs[i]
+                    raise ReplayFailed(
+                        f"replay of experiment {j.experiment_id} (repeat {j.repeat}) failed: "
+                        f"{runtime.describe_error(exc)}"
+                    ) from None
+            if ready:
+                done += len(ready)
+                if progress is not None:
+                    progress(done, total)
+    finally:
+        for ref in pending:  # force: a replay busy in the physics ignores a polite cancel
+            try:
+                ray.cancel(ref, force=True)
+            except Exception:  # noqa: BLE001, S110 - finished or gone meanwhile
+                pass
+    return cast(list[dict[str, Any]], results)
 
 
-def run_retest(
+@dataclass(frozen=True)
+class RetestRequest:
+    """A retest, checked: what it replays (``experiments`` the completed experiments it
+    found, each ``repeats`` times) and with which noise."""
+
+    grid_id: int
+    sigma: float
+    noise_seed: int
+    controllers: list[str] | None
+    repeats: int
+    experiments: int
+
+    @property
+    def replays(self) -> int:
+        return self.experiments * self.repeats
+
+
+@dataclass(frozen=True)
+class _Original:
+    number: int
+    fitness: float | None
+    d_dir: float | None
+    d_dev: float | None
+
+
+@dataclass(frozen=True)
+class RetestPlan:
+    """A retest's replays, read from the database, and the originals they compare to."""
+
+    request: RetestRequest
+    jobs: list[ReplayJob]
+    originals: dict[int, _Original]
+
+
+def _retest_candidates(grid_id: int, controllers: list[str] | None, *columns: Any) -> Any:
+    """The query of a grid's experiments a retest replays (``columns`` of them)."""
+    q = (
+        select(*columns)
+        .where(
+            Experiment.grid_id == grid_id,
+            Experiment.state == "completed",
+            Experiment.best_trial.is_not(None),
+        )
+        .order_by(Experiment.id)
+    )
+    if controllers is not None:
+        q = q.where(Experiment.controller.in_(controllers))
+    return q
+
+
+def check_retest(
     db: Database,
-    settings: Settings,
     grid_id: int,
     *,
     noise_sigma: float = DEFAULT_NOISE_SIGMA,
     noise_seed: int = 0,
     controllers: list[str] | None = None,
     repeats: int = DEFAULT_REPEATS,
-) -> RetestSelection:
-    """Replays the best trial of every completed experiment of a grid with servo-command
-    noise, ``repeats`` times each with fresh noise, on the workers (in parallel), and
-    stores the results, replacing these experiments' earlier retest at this sigma.
-
-    Args:
-        controllers: replay only these controllers' experiments (default: all). The
-            thesis retested open loop against the better IMC.
-        repeats: replays per experiment; the analysis averages them, so one unlucky
-            noise stream does not decide an experiment's delta.
-
-    Returns:
-        The stored retest of this sigma (the experiments replayed now and any others
-        retested at it before).
+) -> RetestRequest:
+    """Checks a retest before anything runs (a light read: no parameters, no checkpoints).
 
     Raises:
         NotFound: no such grid.
         InvalidInput: a bad sigma, repeats or controller.
         Conflict: no completed experiment to retest.
     """
-    from db import unpack_params
-    from service.dispatcher import experiment_spec
-
     sigma = _check_sigma(noise_sigma, ("body", "sigma"))
     repeats = _check_repeats(repeats)
-    jobs: list[ReplayJob] = []
-    originals: dict[int, Trial] = {}
     with db.session(write=False) as s:
         grid = _grid_or_404(s, grid_id)
         if controllers is not None:
@@ -265,31 +374,47 @@ def run_retest(
             if unknown:
                 raise InvalidInput(("body", "controllers"),
                                    f"{unknown} not among this grid's controllers {known}")
-        exps = list(
-            s.scalars(
-                select(Experiment)
-                .where(
-                    Experiment.grid_id == grid_id,
-                    Experiment.state == "completed",
-                    Experiment.best_trial.is_not(None),
-                )
-                .order_by(Experiment.id)
-            )
-        )
+        found = len(list(s.scalars(_retest_candidates(grid_id, controllers, Experiment.id))))
+    if not found:
+        raise Conflict(f"grid {grid_id} has no completed experiment to retest yet")
+    return RetestRequest(grid_id, sigma, int(noise_seed),
+                         None if controllers is None else list(controllers), repeats, found)
+
+
+def plan_retest(db: Database, request: RetestRequest) -> RetestPlan:
+    """The replays of a checked retest: each completed experiment's best trial (as the
+    database holds it now), ``repeats`` times with its own noise seed.
+
+    Raises:
+        Conflict: no completed experiment to retest (any more).
+    """
+    from db import unpack_params
+    from service.dispatcher import experiment_spec
+
+    jobs: list[ReplayJob] = []
+    originals: dict[int, _Original] = {}
+    with db.session(write=False) as s:
+        exps = s.scalars(_retest_candidates(request.grid_id, request.controllers, Experiment))
         for e in exps:
-            if controllers is not None and e.controller not in controllers:
-                continue
             t = s.get(Trial, (e.id, e.best_trial))
-            originals[e.id] = t
+            originals[e.id] = _Original(t.number, t.fitness, t.d_dir, t.d_dev)
             spec, params = experiment_spec(e), unpack_params(t.params)
             jobs.extend(
-                ReplayJob(e.id, j, spec, params, e.checkpoint_before_best, sigma,
-                          retest_noise_seed(noise_seed, e.seed, j))
-                for j in range(repeats)
+                ReplayJob(e.id, j, spec, params, e.checkpoint_before_best, request.sigma,
+                          retest_noise_seed(request.noise_seed, e.seed, j))
+                for j in range(request.repeats)
             )
     if not jobs:
-        raise Conflict(f"grid {grid_id} has no completed experiment to retest yet")
-    results = replay_jobs(settings, jobs)
+        raise Conflict(f"grid {request.grid_id} has no completed experiment to retest yet")
+    return RetestPlan(request, jobs, originals)
+
+
+def store_retest(db: Database, plan: RetestPlan, results: list[dict[str, Any]]) -> RetestSelection:
+    """Stores a retest's replays (``results`` in the order of ``plan.jobs``), replacing
+    these experiments' earlier retest at this sigma, in one transaction; returns the
+    stored retest of this sigma."""
+    grid_id, sigma = plan.request.grid_id, plan.request.sigma
+    originals = plan.originals
     with db.session() as s:
         # a sigma asked for by the number it was shown as is the stored one
         stored = _stored_sigma(sigma, store.retest_sigmas(s, grid_id))
@@ -312,10 +437,51 @@ def run_retest(
                     "original_d_dir": originals[job.experiment_id].d_dir,
                     "original_d_dev": originals[job.experiment_id].d_dev,
                 }
-                for job, r in zip(jobs, results, strict=True)
+                for job, r in zip(plan.jobs, results, strict=True)
             ],
         )
     return retest_selection(db, grid_id, sigma)
+
+
+def run_retest(
+    db: Database,
+    settings: Settings,
+    grid_id: int,
+    *,
+    noise_sigma: float = DEFAULT_NOISE_SIGMA,
+    noise_seed: int = 0,
+    controllers: list[str] | None = None,
+    repeats: int = DEFAULT_REPEATS,
+    progress: Callable[[int, int], None] | None = None,
+    timeout: float | None = None,
+) -> RetestSelection:
+    """Replays the best trial of every completed experiment of a grid with servo-command
+    noise, ``repeats`` times each with fresh noise, on the workers (in parallel), and
+    stores the results, replacing these experiments' earlier retest at this sigma; in
+    the calling thread, until done (the service runs it as a job: ``service.jobs``).
+
+    Args:
+        controllers: replay only these controllers' experiments (default: all). The
+            thesis retested open loop against the better IMC.
+        repeats: replays per experiment; the analysis averages them, so one unlucky
+            noise stream does not decide an experiment's delta.
+        progress, timeout: as :func:`replay_jobs` takes them.
+
+    Returns:
+        The stored retest of this sigma (the experiments replayed now and any others
+        retested at it before).
+
+    Raises:
+        NotFound: no such grid.
+        InvalidInput: a bad sigma, repeats or controller.
+        Conflict: no completed experiment to retest.
+        ReplayFailed: a replay failed or timed out; nothing is stored.
+    """
+    request = check_retest(db, grid_id, noise_sigma=noise_sigma, noise_seed=noise_seed,
+                           controllers=controllers, repeats=repeats)
+    plan = plan_retest(db, request)
+    results = replay_jobs(settings, plan.jobs, progress=progress, timeout=timeout)
+    return store_retest(db, plan, results)
 
 
 # ------------------------------------------------------------------ analysis

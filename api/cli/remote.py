@@ -137,9 +137,7 @@ def _serve(args: argparse.Namespace) -> int:
         settings = Settings(**overrides)
     except ValueError as exc:
         raise UsageError(" ".join(str(exc).split())) from None
-    print(f"nursery serving on http://{settings.host}:{settings.port}/ "
-          f"(database {settings.db_url})", file=sys.stderr)
-    serve(settings)
+    serve(settings)  # says where it serves once its port is bound
     return 0
 
 

@@ -6,13 +6,16 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request
 from fastapi.responses import HTMLResponse, PlainTextResponse, Response
 from pydantic import AliasChoices, BaseModel, ConfigDict, Field, StrictInt, field_validator
 
 from api.deps import NurseryDep
+from api.routes.jobs import JobPublic, JobsDep, job_public
+from api.schemas import GridId
 from db.store import SIGMA_TOLERANCE
 from service import grid_analysis
+from service import jobs as service_jobs
 from service.errors import InvalidInput
 
 router = APIRouter(prefix="/grids", tags=["analysis"])
@@ -53,9 +56,15 @@ SigmaQuery = Annotated[float | None, Query(ge=0, le=1, allow_inf_nan=False)]
 CurveBand = Literal["ci95", "se", "iqr", "none"]
 
 
-@router.get("/{grid_id}/curves")
+_NO_GRID = {404: {"description": "No such grid."}}
+_FIGURE = {200: {"content": {"image/png": {"schema": {"type": "string", "format": "binary"}},
+                       "image/svg+xml": {"schema": {"type": "string"}}}},
+               404: {"description": "No such grid."}}
+
+
+@router.get("/{grid_id}/curves", summary="Learning curves of a grid", responses=_NO_GRID)
 def get_curves(
-    grid_id: int,
+    grid_id: GridId,
     nursery: NurseryDep,
     kind: Literal["best", "raw"] = "best",
     band: CurveBand = "ci95",
@@ -69,31 +78,39 @@ def get_curves(
     return grid_analysis.curves(nursery.db, grid_id, kind, band, runs).to_dict()
 
 
-@router.get("/{grid_id}/stats")
-def get_stats(grid_id: int, nursery: NurseryDep, complete_only: bool = False) -> dict:
+@router.get("/{grid_id}/stats", summary="End-value statistics of a grid", responses=_NO_GRID)
+def get_stats(grid_id: GridId, nursery: NurseryDep, complete_only: bool = False) -> dict:
     """End-value statistics (the thesis' section 3.4 tests)."""
     return grid_analysis.stats(nursery.db, grid_id, complete_only).to_dict()
 
 
-@router.post("/{grid_id}/retest")
+@router.post("/{grid_id}/retest", status_code=202, response_model=JobPublic,
+             summary="Start a noise retest of a grid",
+             responses={**_NO_GRID, 409: {"description": "No completed experiment."}})
 def post_retest(
-    grid_id: int, nursery: NurseryDep, body: RetestCreate | None = None
-) -> dict:
-    """Replays each completed experiment's best trial ``repeats`` times with noise
-    (blocks until done); answers the stored retest of that sigma, as GET does."""
+    grid_id: GridId, nursery: NurseryDep, runner: JobsDep, request: Request,
+    response: Response, body: RetestCreate | None = None,
+) -> JobPublic:
+    """Starts a noise retest: each completed experiment's best trial replayed
+    ``repeats`` times with noise, as a job (``202``; ``Location``: ``GET
+    /api/v1/jobs/{id}``, whose ``progress`` counts the replays back and whose
+    ``result_url`` is the stored retest of that sigma once ``completed``). A bad sigma,
+    repeats or controller (422), no such grid (404) or no completed experiment (409)
+    is answered at once, and no job is made."""
     body = body or RetestCreate()
-    chosen = grid_analysis.run_retest(
-        nursery.db, nursery.settings, grid_id,
+    job = service_jobs.submit_retest(
+        runner, nursery.db, nursery.settings, grid_id,
         noise_sigma=body.sigma, noise_seed=body.noise_seed, controllers=body.controllers,
         repeats=body.repeats,
     )
-    analysis = grid_analysis.retest(nursery.db, grid_id, selection=chosen)
-    return {**chosen.to_dict(), "analysis": analysis.to_dict()}
+    response.headers["Location"] = request.app.url_path_for("get_job", job_id=job.id)
+    return job_public(request, job)
 
 
-@router.get("/{grid_id}/retest")
+@router.get("/{grid_id}/retest", summary="The stored noise retest of one sigma",
+            responses=_NO_GRID)
 def get_retest(
-    grid_id: int,
+    grid_id: GridId,
     nursery: NurseryDep,
     sigma: SigmaQuery = None,
     noise_sigma: SigmaQuery = None,
@@ -111,9 +128,10 @@ def get_retest(
     return {**chosen.to_dict(), "analysis": analysis.to_dict()}
 
 
-@router.get("/{grid_id}/figures/{name}.{ext}")
+@router.get("/{grid_id}/figures/{name}.{ext}", response_class=Response,
+            summary="A figure of a grid as a file (PNG or SVG)", responses=_FIGURE)
 def get_figure_file(
-    grid_id: int,
+    grid_id: GridId,
     name: Literal["curves", "end_values", "retest"],
     ext: Literal["png", "svg"],
     nursery: NurseryDep,
@@ -127,9 +145,10 @@ def get_figure_file(
     return get_figure(grid_id, name, nursery, ext, sigma, band, runs)
 
 
-@router.get("/{grid_id}/figures/{name}")
+@router.get("/{grid_id}/figures/{name}", response_class=Response,
+            summary="A figure of a grid (PNG or SVG)", responses=_FIGURE)
 def get_figure(
-    grid_id: int,
+    grid_id: GridId,
     name: Literal["curves", "end_values", "retest"],
     nursery: NurseryDep,
     format: Literal["png", "svg"] = "png",  # noqa: A002
@@ -142,9 +161,14 @@ def get_figure(
     return Response(data, media_type=media)
 
 
-@router.get("/{grid_id}/report")
+@router.get(
+    "/{grid_id}/report", response_class=Response, summary="The report of a grid",
+    responses={200: {"content": {"text/markdown": {"schema": {"type": "string"}},
+                                 "text/html": {"schema": {"type": "string"}}}},
+               404: {"description": "No such grid."}},
+)
 def get_report(
-    grid_id: int,
+    grid_id: GridId,
     nursery: NurseryDep,
     format: Literal["markdown", "html"] = "markdown",  # noqa: A002
     figures: Literal["embedded", "relative"] | None = None,

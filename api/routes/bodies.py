@@ -12,30 +12,36 @@ from service import catalog
 router = APIRouter(prefix="/bodies", tags=["bodies"])
 
 
-@router.get("", response_model=BodiesPublic)
+@router.get("", response_model=BodiesPublic, summary="List the bodies")
 def list_bodies(nursery: NurseryDep) -> BodiesPublic:
     with nursery.db.session(write=False) as s:
         data = catalog.list_bodies(s)
     return BodiesPublic(data=data, count=len(data))
 
 
-@router.get("/{name}", response_model=BodyPublic)
+@router.get("/{name}", response_model=BodyPublic, summary="Read a body",
+            responses={404: {"description": "No such body."}})
 def get_body(name: str, nursery: NurseryDep) -> BodyPublic:
     with nursery.db.session(write=False) as s:
         return BodyPublic(**catalog.get_body(s, name))
 
 
-@router.post("", status_code=201, response_model=BodyPublic)
+@router.post("", status_code=201, response_model=BodyPublic, summary="Add a custom body")
 def create_body(body: BodyCreate, nursery: NurseryDep) -> BodyPublic:
     """Validates a custom body (the error names the offending module) and stores it."""
     with nursery.db.session() as s:
-        return BodyPublic(**catalog.add_body(s, body.name, body.yaml))
+        return BodyPublic(**catalog.add_body(s, body.name, body.yaml,
+                                             max_modules=nursery.settings.max_body_modules))
 
 
 @router.get(
     "/{name}/picture.png",
     response_class=Response,
-    responses={200: {"content": {"image/png": {}}}, 503: {"description": "cannot render"}},
+    summary="A picture of a body (PNG)",
+    responses={200: {"content": {"image/png": {"schema": {"type": "string",
+                                                          "format": "binary"}}}},
+               404: {"description": "No such body."},
+               503: {"description": "Cannot render on this server."}},
 )
 def get_body_picture(name: str, nursery: NurseryDep) -> Response:
     """A rendered picture of the settled body (cached after the first request)."""

@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Query
 
 from api.deps import NurseryDep
+from api.schemas import check_ids
 from service import compare as comparison
 from service.analysis.curves import CurveBand
 from service.exports import parse_grid_ids
@@ -14,7 +15,8 @@ from service.exports import parse_grid_ids
 router = APIRouter(tags=["compare"])
 
 
-@router.get("/compare")
+@router.get("/compare", summary="Compare the conditions of several grids",
+            responses={404: {"description": "A grid is not stored."}})
 def get_compare(
     nursery: NurseryDep,
     grids: Annotated[str, Query(max_length=400, description="grid ids, e.g. 1,4")],
@@ -31,6 +33,7 @@ def get_compare(
     labelled with its grid (``g4``, ``g4.<variant>``), matched by body. 422 when the
     trial lengths differ, or the trial counts without ``truncate=true``."""
     return comparison.compare(
-        nursery.db, parse_grid_ids(grids), bodies=comparison.parse_bodies(bodies),
+        nursery.db, check_ids(parse_grid_ids(grids), ("query", "grids")),
+        bodies=comparison.parse_bodies(bodies),
         truncate=truncate, kind=kind, band=band, runs=runs,
     )

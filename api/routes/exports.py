@@ -14,12 +14,13 @@ from fastapi.responses import StreamingResponse
 from pydantic import BaseModel
 
 from api.deps import NurseryDep
+from api.schemas import MAX_ID, GridId, check_ids
 from service import exports
 
 router = APIRouter(tags=["exports"])
 
 Format = Literal["json", "csv", "parquet"]
-Offset = Annotated[int, Query(ge=0, description="JSON only: the first row")]
+Offset = Annotated[int, Query(ge=0, le=MAX_ID, description="JSON only: the first row")]
 Limit = Annotated[
     int,
     Query(ge=1, le=exports.PAGE_MAX, description="JSON only: rows in the page"),
@@ -27,8 +28,10 @@ Limit = Annotated[
 
 _MEDIA = {"csv": "text/csv; charset=utf-8", "parquet": "application/vnd.apache.parquet"}
 _RESPONSES: dict[int | str, dict[str, Any]] = {
-    200: {"content": {"text/csv": {}, "application/vnd.apache.parquet": {}}},
-    404: {"description": "a grid is not stored"},
+    200: {"content": {"text/csv": {"schema": {"type": "string"}},
+                      "application/vnd.apache.parquet": {"schema": {"type": "string",
+                                                                    "format": "binary"}}}},
+    404: {"description": "A grid is not stored."},
 }
 
 
@@ -55,9 +58,10 @@ def _export(nursery: Any, grid_ids: Sequence[int], stem: str, format: str, offse
     )
 
 
-@router.get("/grids/{grid_id}/trials", response_model=TidyTrialsPage, responses=_RESPONSES)
+@router.get("/grids/{grid_id}/trials", response_model=TidyTrialsPage, responses=_RESPONSES,
+            summary="A grid's trials, one row each (JSON, CSV or Parquet)")
 def grid_trials(
-    grid_id: int,
+    grid_id: GridId,
     nursery: NurseryDep,
     format: Format = "json",  # noqa: A002 - the query parameter's name
     offset: Offset = 0,
@@ -69,11 +73,13 @@ def grid_trials(
     return _export(nursery, [grid_id], f"grid-{grid_id}-trials", format, offset, limit)
 
 
-@router.get("/compare/trials", response_model=TidyTrialsPage, responses=_RESPONSES)
+@router.get("/compare/trials", response_model=TidyTrialsPage, responses=_RESPONSES,
+            summary="Several grids' trials in one table (JSON, CSV or Parquet)")
 def compare_trials(
     nursery: NurseryDep,
     grids: Annotated[
-        str, Query(description="1 to 20 distinct grid ids, comma-separated", examples=["1,4"])
+        str, Query(max_length=400, description="1 to 20 distinct grid ids, comma-separated",
+                   examples=["1,4"])
     ],
     format: Format = "json",  # noqa: A002 - the query parameter's name
     offset: Offset = 0,
@@ -81,6 +87,6 @@ def compare_trials(
 ):
     """The trials of several grids in one table (grids in the order given), with the
     union of their parameter columns; otherwise as ``/grids/{id}/trials``."""
-    ids = exports.parse_grid_ids(grids)
+    ids = check_ids(exports.parse_grid_ids(grids), ("query", "grids"))
     stem = f"grids-{'-'.join(map(str, ids))}-trials"
     return _export(nursery, ids, stem, format, offset, limit)

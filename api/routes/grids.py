@@ -8,7 +8,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Depends, Query, Request
 
 from api.deps import NurseryDep
-from api.schemas import GridCreate, GridCreated, GridPublic, GridsPublic
+from api.schemas import GridCreate, GridCreated, GridId, GridPublic, GridsPublic, Offset
 from service import grids
 from service.errors import InvalidInput
 
@@ -35,7 +35,7 @@ async def reject_repeated_keys(request: Request) -> None:
 
 
 @router.post("", status_code=201, response_model=GridCreated,
-             dependencies=[Depends(reject_repeated_keys)])
+             dependencies=[Depends(reject_repeated_keys)], summary="Queue a grid")
 def create_grid(body: GridCreate, nursery: NurseryDep) -> GridCreated:
     """Queues one experiment per (body, controller, learner, variant, run); seeds derive
     from ``seed`` and the body and run (see ``service.grids.derive_seed``), so the
@@ -47,16 +47,17 @@ def create_grid(body: GridCreate, nursery: NurseryDep) -> GridCreated:
                        warnings=grids.grid_public(nursery.db, grid_id)["warnings"])
 
 
-@router.get("", response_model=GridsPublic)
+@router.get("", response_model=GridsPublic, summary="List the grids")
 def list_grids(
     nursery: NurseryDep,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Offset = 0,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
 ) -> GridsPublic:
     data, count = grids.list_grids(nursery.db, offset=offset, limit=limit)
     return GridsPublic(data=data, count=count)
 
 
-@router.get("/{grid_id}", response_model=GridPublic)
-def get_grid(grid_id: int, nursery: NurseryDep) -> GridPublic:
+@router.get("/{grid_id}", response_model=GridPublic, summary="Read a grid",
+            responses={404: {"description": "No such grid."}})
+def get_grid(grid_id: GridId, nursery: NurseryDep) -> GridPublic:
     return GridPublic(**grids.grid_public(nursery.db, grid_id))

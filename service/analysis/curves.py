@@ -41,7 +41,9 @@ answers)::
           "lower": [... | null],        # the band, null where there is none
           "upper": [... | null],
           "runs": [3, 3, 2],            # how many runs reached each trial
-          "notes": [null | "not enough data", ...],
+          "notes": [null | "not enough data" | "1 run with unstable physics", ...],
+          "unstable": null | [0, 1, 0], # runs whose trial there had unstable physics
+                                        # (null: the rows carry no "unstable" column)
           "band_complete": true,        # a band at every trial (always true for "none")
           "run_lines": null | [         # null unless runs=True; ordered by run
             {"experiment_id": 7, "run": 0, "values": [... | null]}   # null: no such trial
@@ -67,6 +69,7 @@ from scipy import stats as sps
 from .jsonsafe import fields_dict
 from .rows import (
     GROUP_COLUMNS,
+    UNSTABLE,
     Completeness,
     TrialRows,
     TrialsTotal,
@@ -132,6 +135,7 @@ class Curve:
     notes: list[str | None]
     band_complete: bool
     run_lines: list[RunLine] | None = None
+    unstable: list[int] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return fields_dict(self)
@@ -150,9 +154,27 @@ class CurvesResult:
     partial: bool
     completeness: Completeness
     curves: list[Curve]
+    #: Trials with unstable physics over all curves (None: not known from the rows).
+    unstable_trials: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return fields_dict(self)
+
+
+def _unstable_note(count: int) -> str:
+    return f"{count} run{'' if count == 1 else 's'} with unstable physics"
+
+
+def _notes(ok: np.ndarray, band: str, unstable: list[int] | None) -> list[str | None]:
+    """Per trial: "not enough data" where a band is missing, and how many runs had
+    unstable physics there (their fitness is in the curve, flagged, not dropped)."""
+    out: list[str | None] = []
+    for i, good in enumerate(ok):
+        parts = [] if good or band == "none" else [NOT_ENOUGH_DATA]
+        if unstable is not None and unstable[i]:
+            parts.append(_unstable_note(unstable[i]))
+        out.append("; ".join(parts) or None)
+    return out
 
 
 def add_best_so_far(frame: pd.DataFrame) -> pd.Series:
@@ -200,6 +222,10 @@ def learning_curves(
     )
     grouped = data.groupby([*GROUP_COLUMNS, "number"], sort=True)["value"]
     agg = grouped.agg(["mean", "median", "std", "count"])
+    flagged = UNSTABLE in frame.columns
+    if flagged:
+        agg["unstable"] = (frame[UNSTABLE] > 0).groupby(
+            [frame[c] for c in [*GROUP_COLUMNS, "number"]], sort=True).sum()
     n = agg["count"].to_numpy()
     sd = agg["std"].to_numpy()
     mean = agg["mean"].to_numpy()
@@ -225,6 +251,7 @@ def learning_curves(
         ok = part["enough"].to_numpy()
         has_band = ok if band != "none" else np.zeros_like(ok)
         trials = part.index.get_level_values("number").astype(int).tolist()
+        unstable = part["unstable"].astype(int).tolist() if flagged else None
         curves.append(
             Curve(
                 body=key[0],
@@ -238,9 +265,10 @@ def learning_curves(
                 lower=_masked(part["lower"].to_numpy(), has_band),
                 upper=_masked(part["upper"].to_numpy(), has_band),
                 runs=part["count"].astype(int).tolist(),
-                notes=[None if good or band == "none" else NOT_ENOUGH_DATA for good in ok],
+                notes=_notes(ok, band, unstable),
                 band_complete=bool(ok.all()) or band == "none",
                 run_lines=_run_lines(by_group[tuple(key)], trials) if runs else None,
+                unstable=unstable,
             )
         )
     curves.sort(key=lambda c: group_sort_key(group_key_of(c)))
@@ -254,6 +282,7 @@ def learning_curves(
         partial=comp.partial,
         completeness=comp,
         curves=curves,
+        unstable_trials=int((frame[UNSTABLE] > 0).sum()) if flagged else None,
     )
 
 

@@ -186,7 +186,27 @@ def _curves_section(curves: CurvesResult, figures: Mapping[str, str]) -> list[st
     kind = "best-so-far fitness" if curves.kind == "best" else "fitness"
     lines += [f"Mean {kind} at the last trial reached, with its {pct} t-band over runs.", ""]
     lines += table(["Body", "Condition", "Last trial", "Runs", "Mean", f"{pct} band"], rows)
+    lines += _unstable_lines(curves)
     return lines
+
+
+def _unstable_lines(curves: CurvesResult) -> list[str]:
+    """Where MuJoCo warned about a trial's physics: how many trials, in which curves."""
+    if not curves.unstable_trials:
+        return []
+    named = naming(condition_of(c) for c in curves.curves)
+    where = [
+        f"{c.body}, {condition_label(condition_of(c), named)}: {sum(c.unstable)}"
+        for c in curves.curves if c.unstable and sum(c.unstable)
+    ]
+    n = curves.unstable_trials
+    return [
+        f"> Unstable physics: {n} trial{'' if n == 1 else 's'} had MuJoCo warnings "
+        "(NaN, Inf or huge accelerations; the simulation reset mid-trial). Their fitness "
+        "is kept in the curves and the end values and flagged in the trials export "
+        f"(`unstable` > 0). Per curve: {'; '.join(where)}.",
+        "",
+    ]
 
 
 def _conditions(groups: Sequence[GroupValues]) -> list[Condition]:

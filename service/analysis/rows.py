@@ -19,6 +19,7 @@ Trial rows (one per finished trial)::
     number         int       1-based trial number within the experiment
     fitness        float     fitness of that trial
     tracking_error float     optional: the trial's tracking error (None where not measured)
+    unstable       int       optional: MuJoCo's bad-physics warnings in the trial (0: none)
 
 Retest rows (one per retested experiment: its best trial replayed with noise)::
 
@@ -59,6 +60,7 @@ GROUP_COLUMNS = ["body", *CONDITION_COLUMNS]
 
 TRIAL_COLUMNS = ["experiment_id", "body", "controller", "learner", "run", "number", "fitness"]
 TRACKING_ERROR = "tracking_error"  # optional trial column
+UNSTABLE = "unstable"  # optional trial column: MuJoCo's bad-physics warnings in the trial
 RETEST_METRICS = ("fitness", "d_dir", "d_dev")
 RETEST_COLUMNS = [
     "experiment_id",
@@ -179,8 +181,11 @@ def trial_frame(rows: TrialRows) -> pd.DataFrame:
     """
     frame = with_variant(_frame(rows, TRIAL_COLUMNS, "trial"))
     keep = TRIAL_COLUMNS + [VARIANT]
-    keep += [TRACKING_ERROR] if TRACKING_ERROR in frame.columns else []
+    keep += [c for c in (TRACKING_ERROR, UNSTABLE) if c in frame.columns]
     frame = frame[keep].copy()
+    if UNSTABLE in frame.columns:
+        counts = pd.to_numeric(frame[UNSTABLE], errors="coerce")
+        frame[UNSTABLE] = counts.where(counts > 0, 0).fillna(0).astype(int)
     if TRACKING_ERROR in frame.columns:
         tracking = pd.to_numeric(frame[TRACKING_ERROR], errors="coerce").astype(float)
         frame[TRACKING_ERROR] = tracking.where(np.isfinite(tracking.to_numpy()))

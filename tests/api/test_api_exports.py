@@ -115,9 +115,9 @@ def test_bad_query_is_422_naming_the_field(setup, params, field):
 def test_missing_grid_is_404_in_every_format(setup, fmt):
     c, _, _ = setup
     r = c.get(f"{API}/grids/999/trials", params={"format": fmt})
-    assert r.status_code == 404 and r.json() == {"detail": "no grid 999"}
+    assert r.status_code == 404 and r.json() == {"detail": "no grid 999", "code": "not_found"}
     r = c.get(f"{API}/compare/trials", params={"grids": "1,999", "format": fmt})
-    assert r.status_code == 404 and r.json() == {"detail": "no grid 999"}
+    assert r.status_code == 404 and r.json() == {"detail": "no grid 999", "code": "not_found"}
 
 
 def test_compare_unions_the_grids(setup):

@@ -381,3 +381,35 @@ def test_migrate_adds_the_retest_repeat_column(tmp_path):
         (old,) = store.list_retests(s, experiment_ids=[eid])
         assert old.repeat is None and old.noise_seed == 7  # a single replay of before
     d2.dispose()
+
+
+def test_migrate_adds_the_unstable_column_and_its_partial_index(tmp_path):
+    url = f"sqlite:///{tmp_path}/u.db"
+    d = Database(url)
+    d.migrate()
+    with d.engine.begin() as c:  # a database from before the unstable count
+        c.execute(text("DROP INDEX ix_trials_unstable"))
+        c.execute(text("ALTER TABLE trials DROP COLUMN unstable"))
+    d.dispose()
+    d2 = Database(url)
+    d2.migrate()
+    insp = inspect(d2.engine)
+    assert "unstable" in {c["name"] for c in insp.get_columns("trials")}
+    assert "ix_trials_unstable" in {ix["name"] for ix in insp.get_indexes("trials")}
+    with d2.engine.connect() as c:
+        plan = " ".join(str(r[-1]) for r in c.exec_driver_sql(
+            "EXPLAIN QUERY PLAN SELECT experiment_id, number FROM trials "
+            "WHERE experiment_id IN (1, 2) AND unstable > 0"))
+    assert "ix_trials_unstable" in plan
+    d2.dispose()
+
+
+def test_grid_unstable_trials_lists_only_the_flagged_ones(db):
+    _, (eid,) = _grid(db)
+    with db.session() as s:
+        assert store.claim(s, eid, "t")
+        for n, bad in ((1, 0), (2, 4), (3, None)):
+            rec = {"number": n, "params": [0.5], "fitness": 0.1 * n, "unstable": bad}
+            assert store.commit_trial(s, eid, "t", rec) == "ok"
+        gid = store.get_experiment(s, eid).grid_id
+        assert store.grid_unstable_trials(s, gid) == [(eid, 2, 4)]

@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
+import torch
 
 from robots.body import load_body
-from workers.controllers import OpenLoop, make_controller
+from workers.controllers import DEFAULT_IMPL, OpenLoop, make_controller
 from workers.controllers.imc import IMCConfig, IMCController
 from workers.controllers.imc_torch import TorchIMCController
 from workers.controllers.layout import init_params, learned_count, make_layout
@@ -59,10 +60,11 @@ def test_open_loop_commands_next_reference():
 @pytest.mark.parametrize(("variant", "extra", "trials", "steps"), [
     ("vanilla", {}, 2, 240), ("reservoir", {}, 2, 240), ("vanilla", {"feedback": False}, 2, 240),
     # N(0, 1) init saturates tanh; Adam then turns rounding-level gradients into full
-    # steps, so the two paths part after ~90-190 steps (see docs/imc.md): a short horizon.
-    ("reservoir", {"init": "thesis"}, 1, 60), ("vanilla", {"init": "thesis"}, 1, 60),
+    # steps, so the two may part after a few hundred steps (see docs/imc.md): one trial.
+    ("reservoir", {"init": "thesis"}, 1, 240), ("vanilla", {"init": "thesis"}, 1, 240),
     ("vanilla", {"residual": True, "lr": 0.001}, 2, 240),
     ("reservoir", {"residual": True, "lr": 0.001}, 2, 240),
+    ("reservoir", {"residual": True, "feedback": False, "weight_decay": 0.0}, 2, 240),
 ])
 def test_fast_path_agrees_with_nn_module(variant, extra, trials, steps, fake_plant):
     body = load_body("spider")
@@ -89,6 +91,75 @@ def test_fast_path_agrees_with_nn_module(variant, extra, trials, steps, fake_pla
         np.testing.assert_allclose(a[key], b[key], atol=1e-6, rtol=0)
     assert int(a["adam_step"][0]) == int(b["adam_step"][0]) == trials * steps
     assert fast.prediction_error() == pytest.approx(slow.prediction_error(), abs=1e-6)
+    assert fast.prediction_baseline() == pytest.approx(slow.prediction_baseline(), abs=1e-12)
+
+
+def _recorded_commands(body: str, controller: str, impl: str, trials: int, seconds: float):
+    ctx = ExperimentContext(ExperimentSpec(body=body, controller=controller, trials=trials,
+                                           trial_seconds=seconds,
+                                           controller_options={"impl": impl}))
+    ctrl = ctx.controller
+    assert ctrl.impl == impl
+    commands = []
+    command = ctrl.command
+
+    def recording(y, r):
+        u = command(y, r)
+        commands.append(u.copy())
+        return u
+
+    ctrl.command = recording
+    params = np.random.default_rng(0).uniform(size=ctx.d)
+    for _ in range(trials):
+        ctx.run_trial(params, 0.0, 0)
+    return np.array(commands), ctrl
+
+
+@pytest.mark.parametrize("body", ["spider", "snake", "babyB"])
+@pytest.mark.parametrize("controller", ["imc_vanilla", "imc_reservoir", "imc_vanilla_residual",
+                                        "imc_reservoir_residual"])
+def test_fast_path_agrees_with_nn_module_on_real_bodies(body, controller):
+    # Two 10 s trials (160 steps). Physics and learning together amplify rounding: any
+    # two implementations (the old numpy one and the reference too) part beyond 1e-6
+    # after 280-530 steps for the thesis' vanilla IMC (docs/imc.md), so not over 60 s.
+    fast, a = _recorded_commands(body, controller, "fast", 2, 10.0)
+    slow, b = _recorded_commands(body, controller, "torch", 2, 10.0)
+    assert fast.shape == slow.shape == (160, a.k)
+    assert np.abs(fast - slow).max() < 1e-6
+    np.testing.assert_allclose(a.flat_params(), b.flat_params(), atol=1e-6, rtol=0)
+
+
+def test_fast_path_builds_no_graph_and_stays_float64(fake_plant):
+    k = 3
+    ctrl = IMCController(k, IMCConfig(variant="vanilla"), np.random.default_rng(0))
+    p = fake_plant(k)
+    r = np.full(2 * k, 0.2)
+    with torch.enable_grad():
+        u = ctrl.command(p.y(), r)
+        p.step(u)
+        ctrl.observe(p.y(), r)
+    tensors = [ctrl._p, ctrl._g, ctrl._m, ctrl._v, ctrl.fwd.out, ctrl.inv.h1]
+    assert all(t.dtype == torch.float64 and not t.requires_grad and t.grad_fn is None
+               for t in tensors)
+    assert u.dtype == np.float64 and u.shape == (k,)
+    u[:] = 9.0  # the returned command is the caller's own array
+    assert np.abs(ctrl._u_np).max() <= 1.0
+
+
+@pytest.mark.parametrize("variant", ["vanilla", "reservoir"])
+def test_adam_fallback_matches_the_fused_kernel(variant, fake_plant):
+    k = 4
+    r = np.full(2 * k, 0.3)
+    fused = IMCController(k, IMCConfig(variant=variant), np.random.default_rng(2))
+    plain = IMCController(k, IMCConfig(variant=variant), np.random.default_rng(2))
+    assert fused._fused_adam
+    plain._fused_adam = False  # torch.optim.Adam's single-tensor step
+    pa, pb = fake_plant(k), fake_plant(k)
+    for _ in range(100):
+        pa.step(fused.command(pa.y(), r)), pb.step(plain.command(pb.y(), r))
+        fused.observe(pa.y(), r), plain.observe(pb.y(), r)
+    np.testing.assert_allclose(fused.params, plain.params, atol=1e-12, rtol=0)
+    assert fused.step_count == plain.step_count == 100
 
 
 def test_state_round_trip_continues_identically(fake_plant):
@@ -103,12 +174,38 @@ def test_state_round_trip_continues_identically(fake_plant):
     b = IMCController(k, IMCConfig(variant="vanilla"), np.random.default_rng(0))
     b.load_state_arrays(a.state_arrays())
     np.testing.assert_array_equal(a.params, b.params)
+    assert b.step_count == 20
     a.reset_trial(), b.reset_trial()
     y = p.y()
-    np.testing.assert_array_equal(a.command(y, r), b.command(y, r))
+    for _ in range(20):  # command and learn identically, bit for bit
+        ua, ub = a.command(y, r), b.command(y, r)
+        np.testing.assert_array_equal(ua, ub)
+        p.step(ua)
+        y = p.y()
+        a.observe(y, r), b.observe(y, r)
+    for key, val in a.state_arrays().items():
+        assert val.tobytes() == b.state_arrays()[key].tobytes(), key
+    # The two implementations read each other's checkpoints.
     t = TorchIMCController(k, IMCConfig(variant="vanilla"), np.random.default_rng(0))
     t.load_state_arrays(a.state_arrays())
     np.testing.assert_allclose(t.flat_params(), a.params, atol=0)
+    a.reset_trial()
+    ua, ut = a.command(y, r), t.command(y, r)
+    np.testing.assert_allclose(ua, ut, atol=1e-12)
+    a.observe(y, r), t.observe(y, r)
+    np.testing.assert_allclose(t.flat_params(), a.params, atol=1e-12)
+    back = IMCController(k, IMCConfig(variant="vanilla"), np.random.default_rng(0))
+    back.load_state_arrays(t.state_arrays())
+    for key, val in t.state_arrays().items():
+        np.testing.assert_array_equal(back.state_arrays()[key], val)
+
+
+def test_checkpoint_shapes_are_checked():
+    c = IMCController(2, IMCConfig(variant="reservoir"), np.random.default_rng(0))
+    arrays = c.state_arrays()
+    arrays["adam_m"] = np.zeros(3)
+    with pytest.raises(ValueError, match="adam_m has shape"):
+        c.load_state_arrays(arrays)
 
 
 @pytest.mark.parametrize("variant", ["vanilla", "reservoir"])
@@ -135,8 +232,12 @@ def test_make_controller_options():
     rng = np.random.default_rng(0)
     c = make_controller("imc_reservoir", 2, {"init": "thesis", "lr": 0.01}, rng)
     assert c.config.init == "thesis" and c.config.lr == 0.01
-    assert isinstance(make_controller("imc_vanilla", 2, {"impl": "torch"}, rng),
-                      TorchIMCController)
+    assert DEFAULT_IMPL == "fast" and type(c) is IMCController and c.impl == "fast"
+    assert type(make_controller("imc_vanilla", 2, {"impl": "fast"}, rng)) is IMCController
+    ref = make_controller("imc_vanilla", 2, {"impl": "torch"}, rng)
+    assert isinstance(ref, TorchIMCController) and ref.impl == "torch"
+    with pytest.raises(ValueError, match="impl must be one of"):
+        make_controller("imc_vanilla", 2, {"impl": "numpy"}, rng)
     with pytest.raises(ValueError, match="controller"):
         make_controller("pid", 2, {}, rng)
     with pytest.raises(ValueError, match="lr"):

@@ -9,30 +9,33 @@ from workers.spec import ExperimentSpec
 
 def _forward_error(ctrl, probe) -> float:
     """Mean |fwd([y, u]) - y_next| of the controller's forward model on fixed data."""
-    k2 = 2 * ctrl.k
-    errs = []
-    for x, y_next in probe:
-        ctrl.fwd.x[:] = x
-        errs.append(np.abs(ctrl.fwd.forward() - y_next).mean())
-    ctrl.fwd.x[:k2] = 0.0
-    return float(np.mean(errs))
+    return float(np.mean([np.abs(ctrl.predict(y, u) - y_next).mean()
+                          for y, u, y_next in probe]))
 
 
 def _five_trials(body: str, controller: str):
     ctx = ExperimentContext(ExperimentSpec(body=body, controller=controller, seed=0,
                                            trials=5, trial_seconds=60.0))
     ctrl = ctx.controller
+    assert ctrl.impl == "fast"
     params = np.random.default_rng(3).uniform(size=ctx.d)
     probe: list = []
-    observe = ctrl.observe
+    command, observe = ctrl.command, ctrl.observe
+    last: list = []
+
+    def recording_command(y, r_next):
+        u = command(y, r_next)
+        last[:] = [y.copy(), u.copy()]
+        return u
 
     def recording_observe(y_next, r_next):
-        probe.append((ctrl.fwd.x.copy(), y_next.copy()))
+        probe.append((*last, y_next.copy()))
         observe(y_next, r_next)
 
     untrained = ExperimentContext(ctx.spec).controller  # same seed: the initial models
     rows = []
     for trial in range(5):
+        ctrl.command = recording_command if trial == 4 else command
         ctrl.observe = recording_observe if trial == 4 else observe
         res = ctx.run_trial(params, 0.0, 0)
         rel = res.prediction_error / ctrl.prediction_baseline()

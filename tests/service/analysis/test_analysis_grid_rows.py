@@ -70,6 +70,7 @@ def test_trial_rows_carry_tracking_error(db):
         "number",
         "fitness",
         "tracking_error",
+        "unstable",
     ]
     imc = rows[rows["controller"] == "imc_vanilla"]
     values = imc["tracking_error"].tolist()
@@ -90,3 +91,23 @@ def test_grid_fitness_rows_keeps_its_three_columns_by_default(db):
     assert all(len(r) == 3 for r in plain)
     assert [r[:3] for r in wide] == plain
     assert [r[3] for r in wide][3:] == [pytest.approx(0.3), None, pytest.approx(0.1)]
+
+
+def test_unstable_trials_are_flagged_in_the_curves(db):
+    gid = _grid_with_trials(db)
+    with db.session(write=False) as s:
+        ol, _imc = store.grid_experiment_ids(s, gid)
+    with db.session() as s:  # trial 2 of open loop had unstable physics
+        from db import Trial
+
+        s.get(Trial, (ol, 2)).unstable = 3
+    rows, _ = grid_analysis.trial_rows(db, gid)
+    assert rows.set_index(["experiment_id", "number"])["unstable"].to_dict()[(ol, 2)] == 3
+    assert int(rows["unstable"].sum()) == 3
+    result = grid_analysis.curves(db, gid)
+    assert result.unstable_trials == 1
+    curve = next(c for c in result.curves if c.controller == "open_loop")
+    assert curve.unstable == [0, 1, 0]
+    assert curve.notes[1] == "not enough data; 1 run with unstable physics"
+    # the fitness of the unstable trial stays in the curve
+    assert curve.mean == [0.5, 1.0, 1.5]

@@ -338,3 +338,18 @@ def test_report_numbers_go_through_format_number(grid, retest_rows):
     row = next(line for line in report_markdown(retest=retest).splitlines()
                if line.startswith("| snake*"))
     assert row.split(" | ")[3] == "< 0.001**"  # Table 5's p-value column
+
+
+def test_report_flags_unstable_trials_and_keeps_their_fitness():
+    rows = [
+        {"experiment_id": e, "body": "spider", "controller": "open_loop", "learner": "bo",
+         "run": e, "number": n, "fitness": 0.1 * n, "unstable": 2 if (e, n) == (1, 2) else 0}
+        for e in (0, 1) for n in (1, 2, 3)
+    ]
+    curves = learning_curves(rows)
+    text = report_markdown(end_value_stats(rows), curves=curves)
+    assert "> Unstable physics: 1 trial had MuJoCo warnings" in text
+    assert "spider, OL: 1." in text
+    stable = [dict(r, unstable=0) for r in rows]
+    assert "Unstable physics" not in report_markdown(
+        end_value_stats(stable), curves=learning_curves(stable))
