@@ -1,8 +1,16 @@
 """IMC cost per 60 s trial against the physics it controls, and how it learns.
 
 Run by hand on one core, torch limited to one thread:
-``taskset -c 1 .venv/bin/python bench/bench_imc.py [--learning]``.
-Target (issue 3): IMC (commands + learning) at most half the physics time per trial.
+``taskset -c 1 .venv/bin/python bench/bench_imc.py [--repeats N] [--no-reference]
+[--learning]``.
+
+Targets: the IMC (commands + learning) at most 0.5x the physics time of the same trial
+for ``imc_vanilla`` and 0.25x for ``imc_reservoir``, on every thesis body, with the
+implementation that runs by default (``impl: fast``, torch). Each figure is the median
+over ``--repeats`` trials (after one warm-up trial) of controller time / physics time
+of the same trial, so load from other work on the machine mostly cancels out. The
+residual presets and the ``nn.Module`` reference (``impl: torch``) are printed too.
+
 ``--learning`` prints tracking error, saturation and forward-model error over 5 (or
 ``--trials``) trials with fixed CPG parameters, for every builtin body.
 """
@@ -10,6 +18,7 @@ Target (issue 3): IMC (commands + learning) at most half the physics time per tr
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import time
@@ -21,20 +30,26 @@ from robots.body import builtin_body_names
 from workers.experiment import ExperimentContext
 from workers.spec import ExperimentSpec
 
-REPEATS = 3
+TARGETS = {"imc_vanilla": 0.5, "imc_reservoir": 0.25}
+THESIS_BODIES = ("spider", "gecko", "snake", "babyA", "babyB", "6677")
 
 
-def cost(body: str, controller: str, impl: str) -> tuple[float, float]:
+def cost(body: str, controller: str, impl: str, repeats: int) -> tuple[float, float, float]:
+    """Median physics seconds, controller seconds and their per-trial ratio."""
     opts = {} if controller == "open_loop" else {"impl": impl}
     ctx = ExperimentContext(ExperimentSpec(body=body, controller=controller, trials=1,
                                            controller_options=opts))
+    if controller != "open_loop":
+        assert ctx.controller.impl == impl
     params = np.random.default_rng(0).uniform(size=ctx.d)
-    phys, ctrl = [], []
-    for _ in range(REPEATS):
+    ctx.run_trial(params, 0.0, 0)  # warm-up: first calls into torch and MuJoCo
+    phys, ctrl, ratio = [], [], []
+    for _ in range(repeats):
         r = ctx.run_trial(params, 0.0, 0)
         phys.append(r.wall_physics)
         ctrl.append(r.wall_controller)
-    return statistics.median(phys), statistics.median(ctrl)
+        ratio.append(r.wall_controller / r.wall_physics)
+    return statistics.median(phys), statistics.median(ctrl), statistics.median(ratio)
 
 
 def learning(body: str, controller: str, init: str, trials: int) -> str:
@@ -57,14 +72,29 @@ def learning(body: str, controller: str, init: str, trials: int) -> str:
     return s
 
 
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--learning", action="store_true")
     ap.add_argument("--trials", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--no-reference", action="store_true",
+                    help="skip the nn.Module reference (impl: torch)")
     a = ap.parse_args()
     torch.set_num_threads(1)
-    print(f"# {platform.processor() or platform.machine()}, torch {torch.__version__}, "
-          f"{time.strftime('%Y-%m-%d %H:%M')}, median of {REPEATS} trials of 60 s")
+    print(f"# {_cpu_model()}, nproc {os.cpu_count()}, torch {torch.__version__}, "
+          f"{time.strftime('%Y-%m-%d %H:%M')}, load {os.getloadavg()[0]:.1f}; "
+          f"median of {a.repeats} trials of 60 s (controller / physics of the same trial)")
     if a.learning:
         for body in builtin_body_names():
             for controller in ("open_loop", "imc_vanilla", "imc_reservoir"):
@@ -72,14 +102,23 @@ def main() -> None:
                 for init in inits:
                     print(learning(body, controller, init, a.trials), flush=True)
         return
-    for body in builtin_body_names():
-        phys, _ = cost(body, "open_loop", "fast")
+    runs = [(c, "fast") for c in ("imc_vanilla", "imc_reservoir", "imc_vanilla_residual",
+                                  "imc_reservoir_residual")]
+    if not a.no_reference:
+        runs += [("imc_vanilla", "torch"), ("imc_reservoir", "torch")]
+    missed = []
+    for body in THESIS_BODIES:
+        phys, _, _ = cost(body, "open_loop", "fast", a.repeats)
         line = f"{body:7s} physics {phys:.3f} s"
-        for controller in ("imc_vanilla", "imc_reservoir"):
-            for impl in ("fast", "torch"):
-                p, c = cost(body, controller, impl)
-                line += f" | {controller} {impl} {c:.3f} s ({c / p:.2f} x its physics {p:.3f})"
+        for controller, impl in runs:
+            p, c, ratio = cost(body, controller, impl, a.repeats)
+            line += f" | {controller} {impl} {c:.3f} s {ratio:.2f}x"
+            target = TARGETS.get(controller) if impl == "fast" else None
+            if target is not None and ratio > target:
+                missed.append(f"{body} {controller} {ratio:.2f}x > {target}x")
         print(line, flush=True)
+    print("targets (vanilla <= 0.5x, reservoir <= 0.25x, impl fast): "
+          + ("met on every body" if not missed else "MISSED: " + "; ".join(missed)))
 
 
 if __name__ == "__main__":

@@ -30,6 +30,13 @@ IMC_OPTION_KEYS = ("init", "lr", "beta1", "beta2", "eps", "weight_decay", "feedb
                    "residual", "impl")
 FEEDBACK_OPTION_KEYS = ("gain",)
 CONTROLLER_OPTION_KEYS = IMC_OPTION_KEYS + FEEDBACK_OPTION_KEYS
+IMC_IMPLS = ("fast", "torch")
+"""The IMC implementations (``controller_options.impl``): ``fast`` (the default,
+:class:`~workers.controllers.imc.IMCController`: torch tensors, hand-written gradients,
+torch's fused Adam) and ``torch`` (:class:`~workers.controllers.imc_torch.TorchIMCController`,
+the ``nn.Module`` + autograd reference it is tested against, several times slower). Both
+are torch and float64, and start from the same parameters."""
+DEFAULT_IMPL = "fast"
 RESIDUAL_PRESET: dict[str, Any] = {"residual": True, "lr": 0.001}
 """What the ``*_residual`` controllers add: a correction on top of the reference,
 learned at a rate below the one-sample gradient-noise floor of the thesis' 0.005."""
@@ -80,8 +87,8 @@ def make_controller(
         name: one of :data:`CONTROLLERS`.
         k: number of hinges.
         options: the controller options (IMC: ``init``, ``lr``, ``beta1``, ``beta2``,
-            ``eps``, ``weight_decay``, ``feedback``, ``residual``, ``impl`` = ``"fast"`` |
-            ``"torch"``; p_feedback: ``gain``); CPG options are ignored here.
+            ``eps``, ``weight_decay``, ``feedback``, ``residual``, ``impl``, one of
+            :data:`IMC_IMPLS`; p_feedback: ``gain``); CPG options are ignored here.
         rng: generator for the IMC initialisation.
 
     Returns:
@@ -92,16 +99,17 @@ def make_controller(
         return OpenLoop(k)
     if isinstance(config, float):
         return ProportionalFeedback(k, config)
-    impl = options.get("impl", "fast")
+    impl = options.get("impl", DEFAULT_IMPL)
     if impl == "torch":
         from workers.controllers.imc_torch import TorchIMCController
 
         return TorchIMCController(k, config, rng, name=name)
     if impl != "fast":
-        raise ValueError(f"controller_options.impl must be 'fast' or 'torch', got {impl!r}")
+        raise ValueError(f"controller_options.impl must be one of {IMC_IMPLS}, got {impl!r}")
     return IMCController(k, config, rng, name=name)
 
 
-__all__ = ["CONTROLLERS", "CONTROLLER_OPTION_KEYS", "RESIDUAL_PRESET", "Controller",
+__all__ = ["CONTROLLERS", "CONTROLLER_OPTION_KEYS", "DEFAULT_IMPL", "IMC_IMPLS",
+           "RESIDUAL_PRESET", "Controller",
            "IMCConfig", "IMCController", "OpenLoop", "ProportionalFeedback",
            "controller_config", "is_imc", "make_controller"]

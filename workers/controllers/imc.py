@@ -1,4 +1,4 @@
-"""Adaptive internal model control, fast path (numpy, hand-derived gradients).
+"""Adaptive internal model control: the implementation that runs (torch, fast path).
 
 Per control step ``t`` (docs/imc.md):
 
@@ -11,11 +11,31 @@ Per control step ``t`` (docs/imc.md):
 3. After the plant moved, the forward model learns from its prediction error
    (``L = 1/2 |y_pred(t+1) - y(t+1)|^2``) and the inverse model by feedback-error
    learning: the error at its output is ``dL/du = phi(t+1) - phi_ref(t+1)``
-   (normalised). Both take one Adam step (L2 weight decay added to the gradient, as
-   ``torch.optim.Adam(weight_decay=...)``).
+   (normalised; zero where a residual command was clipped). Both take one Adam step
+   (L2 weight decay added to the gradient, as ``torch.optim.Adam(weight_decay=...)``).
 
-The arithmetic mirrors :mod:`workers.controllers.imc_torch` (the ``nn.Module``
-reference), with which it agrees to 1e-6 (tested), at a fraction of the cost.
+How it is fast: at these sizes (k = 6-10 hinges, layers of 18-40 units) the cost of
+torch is the per-call overhead of each operation, not the arithmetic, so a control
+step is a fixed, short list of calls on preallocated float64 tensors:
+
+- both networks' parameters live in one flat tensor in the shared layout
+  (:mod:`workers.controllers.layout`; output layers first, so what the reservoir learns
+  is a prefix), their gradients in a second one; every weight matrix, bias and
+  gradient is a view made once;
+- a layer is ``addmv`` (bias + matrix-vector product) then ``relu_`` / ``tanh_`` into
+  its own buffer, and the gradient is written by hand into the gradient views
+  (``tanh_backward``, ``outer``, ``mv`` with the transposed weight,
+  ``threshold_backward``), so autograd builds no graph (everything runs under
+  ``torch.inference_mode``);
+- the learned prefix takes one step of torch's fused Adam kernel
+  (``torch._fused_adam_``, what ``torch.optim.Adam(fused=True)`` calls), with
+  ``torch.optim.Adam``'s functional form as the fallback where that kernel is missing;
+- inputs and outputs cross between numpy and torch by copies into and out of
+  tensor-owned memory (``Tensor.numpy()`` views); the per-trial statistics are summed
+  in a tensor and read once per trial.
+
+It agrees with the ``nn.Module`` + autograd reference in
+:mod:`workers.controllers.imc_torch` to about 1e-12 over 2 trials (tested to 1e-6).
 """
 
 from __future__ import annotations
@@ -23,6 +43,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 from workers.controllers.layout import INITS, VARIANTS, init_params, learned_count, make_layout
 from workers.ranges import Range
@@ -35,6 +56,10 @@ IMC_RANGES: dict[str, Range] = {
     "weight_decay": Range(0.0, 1.0),
 }
 """The range of each numeric IMC option (``controller_options``)."""
+
+_F64 = torch.float64
+_tanh_backward = torch.ops.aten.tanh_backward.grad_input
+_relu_backward = torch.ops.aten.threshold_backward.grad_input
 
 
 @dataclass(frozen=True)
@@ -79,60 +104,78 @@ class IMCConfig:
             raise ValueError(f"residual must be a bool, got {self.residual!r}")
 
 
+def _zeros(n: int) -> torch.Tensor:
+    return torch.zeros(n, dtype=_F64)
+
+
 class _Net:
-    """Views of one 3-layer MLP's tensors in the flat parameter/gradient vectors."""
+    """One 3-layer MLP as views of the flat parameter and gradient tensors.
 
-    def __init__(self, model: str, slots: list, params: np.ndarray, grads: np.ndarray) -> None:
+    Args:
+        model: ``"inv"`` or ``"fwd"``.
+        slots: the flat layout.
+        params, grads: the flat parameter and gradient tensors.
+        x: the input buffer (a view the caller fills before :meth:`forward`).
+        out: where the output goes (the caller may pass a view of another buffer).
+    """
+
+    def __init__(self, model: str, slots: list, params: torch.Tensor, grads: torch.Tensor,
+                 x: torch.Tensor, out: torch.Tensor) -> None:
         by = {(s.model, s.layer, s.kind): s for s in slots if s.model == model}
-        self.W = []
-        self.b = []
-        self.gW = []
-        self.gb = []
-        for layer in range(3):
-            sw, sb = by[(model, layer, "W")], by[(model, layer, "b")]
-            self.W.append(params[sw.offset : sw.offset + sw.size].reshape(sw.shape))
-            self.b.append(params[sb.offset : sb.offset + sb.size])
-            self.gW.append(grads[sw.offset : sw.offset + sw.size].reshape(sw.shape))
-            self.gb.append(grads[sb.offset : sb.offset + sb.size])
-        self.x = np.zeros(self.W[0].shape[1])
-        self.h1 = np.zeros(self.W[0].shape[0])
-        self.h2 = np.zeros(self.W[1].shape[0])
-        self.out = np.zeros(self.W[2].shape[0])
 
-    def forward(self) -> np.ndarray:
-        """Forward pass on ``self.x``; keeps activations for :meth:`backward`."""
-        w, b = self.W, self.b
-        h1 = w[0] @ self.x
-        h1 += b[0]
-        np.maximum(h1, 0.0, out=h1)
-        h2 = w[1] @ h1
-        h2 += b[1]
-        np.maximum(h2, 0.0, out=h2)
-        z = w[2] @ h2
-        z += b[2]
-        self.h1, self.h2 = h1, h2
-        self.out = np.tanh(z)
-        return self.out
+        def view(t: torch.Tensor, layer: int, kind: str) -> torch.Tensor:
+            s = by[(model, layer, kind)]
+            return t[s.offset : s.offset + s.size].view(s.shape)
 
-    def backward(self, g_out: np.ndarray, output_only: bool) -> None:
-        """Write dL/dparams into the gradient views, given ``g_out = dL/d out``."""
-        dz = g_out * (1.0 - self.out * self.out)
-        np.outer(dz, self.h2, out=self.gW[2])
-        self.gb[2][:] = dz
+        self.W = [view(params, i, "W") for i in range(3)]
+        self.b = [view(params, i, "b") for i in range(3)]
+        self.gW = [view(grads, i, "W") for i in range(3)]
+        self.gb = [view(grads, i, "b") for i in range(3)]
+        self.WT = [w.t() for w in self.W]
+        self.x = x
+        self.h1 = _zeros(self.W[0].shape[0])
+        self.h2 = _zeros(self.W[1].shape[0])
+        self.out = out
+
+    def forward(self) -> None:
+        """``out = tanh(W2 relu(W1 relu(W0 x + b0) + b1) + b2)``, activations kept."""
+        w, b, h1, h2 = self.W, self.b, self.h1, self.h2
+        torch.addmv(b[0], w[0], self.x, out=h1).relu_()
+        torch.addmv(b[1], w[1], h1, out=h2).relu_()
+        torch.addmv(b[2], w[2], h2, out=self.out).tanh_()
+
+    def backward(self, g_out: torch.Tensor, output_only: bool) -> None:
+        """Write dL/dparams into the gradient views, given ``g_out = dL/d out``.
+
+        The bias gradient of a layer is the error at its pre-activation, so each is
+        computed in place in its bias-gradient view and used from there.
+        """
+        gb, gW = self.gb, self.gW
+        _tanh_backward(g_out, self.out, grad_input=gb[2])
+        torch.outer(gb[2], self.h2, out=gW[2])
         if output_only:
             return
-        dh = self.W[2].T @ dz
-        dh *= self.h2 > 0.0
-        np.outer(dh, self.h1, out=self.gW[1])
-        self.gb[1][:] = dh
-        dh1 = self.W[1].T @ dh
-        dh1 *= self.h1 > 0.0
-        np.outer(dh1, self.x, out=self.gW[0])
-        self.gb[0][:] = dh1
+        torch.mv(self.WT[2], gb[2], out=gb[1])
+        _relu_backward(gb[1], self.h2, 0.0, grad_input=gb[1])
+        torch.outer(gb[1], self.h1, out=gW[1])
+        torch.mv(self.WT[1], gb[1], out=gb[0])
+        _relu_backward(gb[0], self.h1, 0.0, grad_input=gb[0])
+        torch.outer(gb[0], self.x, out=gW[0])
+
+
+def _has_fused_adam() -> bool:
+    try:
+        p, g, m, v = (torch.zeros(2, dtype=_F64) for _ in range(4))
+        torch._fused_adam_([p], [g], [m], [v], [], [torch.ones((), dtype=_F64)], lr=0.1,
+                           beta1=0.9, beta2=0.99, weight_decay=0.0, eps=1e-6,
+                           amsgrad=False, maximize=False)
+    except (AttributeError, RuntimeError, NotImplementedError):
+        return False
+    return True
 
 
 class IMCController:
-    """Inverse + forward model IMC with online learning (fast numpy path).
+    """Inverse + forward model IMC with online learning (torch, the default ``fast``).
 
     Args:
         k: number of hinges.
@@ -141,34 +184,79 @@ class IMCController:
         name: the controller's name (``imc_<variant>`` unless a preset names it).
     """
 
+    impl = "fast"
+    _fused_adam: bool | None = None  # probed once per process
+
     def __init__(self, k: int, config: IMCConfig, rng: np.random.Generator,
                  name: str | None = None) -> None:
         config.validate()
-        self.k = int(k)
+        self.k = k = int(k)
         self.config = config
         self.name = name or f"imc_{config.variant}"
-        self.slots, self.n_total, self.n_output = make_layout(self.k)
-        self.n_learned = learned_count(self.k, config.variant)
-        self.params = init_params(self.k, rng, config.init, residual=config.residual)
-        self._unclipped = np.ones(self.k, dtype=bool)
-        self.grads = np.zeros(self.n_total)
-        self.m = np.zeros(self.n_learned)
-        self.v = np.zeros(self.n_learned)
-        self.step_count = 0
-        self._tmp = np.zeros(self.n_learned)
-        self._tmp2 = np.zeros(self.n_learned)
-        self.inv = _Net("inv", self.slots, self.params, self.grads)
-        self.fwd = _Net("fwd", self.slots, self.params, self.grads)
+        self.slots, self.n_total, self.n_output = make_layout(k)
+        self.n_learned = n = learned_count(k, config.variant)
         self._output_only = config.variant == "reservoir"
+        if IMCController._fused_adam is None:
+            IMCController._fused_adam = _has_fused_adam()
+        k2 = 2 * k
+        with torch.inference_mode():
+            # torch's allocator aligns every buffer alike, so each view below sits at
+            # the same alignment in every process (BLAS kernels may round differently
+            # on differently aligned data).
+            self._p = _zeros(self.n_total)
+            self._p.copy_(torch.from_numpy(
+                init_params(k, rng, config.init, residual=config.residual)))
+            self._g = _zeros(self.n_total)
+            self._m = _zeros(n)
+            self._v = _zeros(n)
+            self._step = torch.zeros((), dtype=_F64)
+            self._adam_lists = ([self._p[:n]], [self._g[:n]], [self._m], [self._v], [],
+                                [self._step])
+            # Inputs are copied into these (through their numpy views) each step.
+            self._xi = _zeros(4 * k)  # inverse input [y, r + e_fb]
+            self._xf = _zeros(3 * k)  # forward input [y, u]
+            self._r = _zeros(k2)
+            self._yn = _zeros(k2)
+            inv_out = _zeros(k) if config.residual else self._xf[k2:]
+            self.inv = _Net("inv", self.slots, self._p, self._g, self._xi, inv_out)
+            self.fwd = _Net("fwd", self.slots, self._p, self._g, self._xf, _zeros(k2))
+            self._xi_y, self._xi_r = self._xi[:k2], self._xi[k2:]
+            self._xf_y, self._u = self._xf[:k2], self._xf[k2:]
+            self._r_k, self._yn_k = self._r[:k], self._yn[:k]
+            self._unclipped = torch.ones(k, dtype=_F64)
+            self._abs_u = _zeros(k)
+            self._g_u = _zeros(k)
+            # Row 0: y_pred(t+1) - y(t+1) (the forward model's output error, g_f);
+            # row 1: y(t+1) - y(t) (the "no change" predictor's error).
+            self._diffs = torch.zeros(2, k2, dtype=_F64)
+            self._g_f = self._diffs[0]
+            self._err_sums = torch.zeros(2, k2, dtype=_F64)
+        self._xi_np, self._xf_np = self._xi.numpy(), self._xf.numpy()
+        self._r_np, self._yn_np = self._r.numpy(), self._yn.numpy()
+        self._u_np = self._u.numpy()
         self.reset_trial()
+
+    @property
+    def params(self) -> np.ndarray:
+        """``(n_total,)`` every parameter in the flat layout (a numpy view of the tensor)."""
+        return self._p.numpy()
+
+    @property
+    def step_count(self) -> int:
+        """Adam steps taken so far."""
+        return int(self._step.item())
+
+    def flat_params(self) -> np.ndarray:
+        """``(n_total,)`` a copy of every parameter in the flat layout."""
+        return self._p.numpy().copy()
 
     # -- trial ------------------------------------------------------------------------
     def reset_trial(self) -> None:
         """Forget the previous prediction (``e_fb = 0`` at the first step) and statistics."""
-        self._y_pred: np.ndarray | None = None
-        self._pred_err_sum = 0.0
-        self._base_err_sum = 0.0
-        self._pred_err_n = 0
+        self._have_pred = False
+        self._steps = 0
+        with torch.inference_mode():
+            self._err_sums.zero_()
 
     def command(self, y: np.ndarray, r_next: np.ndarray) -> np.ndarray:
         """``u = inv([y, r_next + e_fb])`` and the forward prediction of the next state.
@@ -178,26 +266,26 @@ class IMCController:
             r_next: ``(2k,)`` normalised reference of the next sample.
 
         Returns:
-            ``(k,)`` command in (-1, 1).
+            ``(k,)`` command in [-1, 1] (a new array).
         """
         k2 = 2 * self.k
-        xi = self.inv.x
-        xi[:k2] = y
-        if self._y_pred is None or not self.config.feedback:
-            xi[k2:] = r_next
-        else:
-            np.add(r_next, self._y_pred, out=xi[k2:])
-            xi[k2:] -= y
-        u = self.inv.forward()
-        if self.config.residual:
-            u = r_next[: self.k] + u
-            np.less(np.abs(u), 1.0, out=self._unclipped)
-            u = np.clip(u, -1.0, 1.0)
-        xf = self.fwd.x
-        xf[:k2] = y
-        xf[k2:] = u
-        self.fwd.forward()
-        return u
+        self._xi_np[:k2] = y
+        self._xf_np[:k2] = y
+        self._r_np[:] = r_next
+        with torch.inference_mode():
+            if self._have_pred and self.config.feedback:
+                # fwd.out still holds y_pred(t), made at the previous step.
+                torch.sub(self.fwd.out, self._xi_y, out=self._xi_r).add_(self._r)
+            else:
+                self._xi_r.copy_(self._r)
+            self.inv.forward()  # writes u into the forward input unless residual
+            if self.config.residual:
+                u = torch.add(self._r_k, self.inv.out, out=self._u)
+                torch.lt(torch.abs(u, out=self._abs_u), 1.0, out=self._unclipped)
+                u.clamp_(-1.0, 1.0)
+            self.fwd.forward()
+        self._have_pred = True
+        return self._u_np.copy()
 
     def observe(self, y_next: np.ndarray, r_next: np.ndarray) -> None:
         """Learn from the state reached: forward-model error and feedback error.
@@ -206,54 +294,41 @@ class IMCController:
             y_next: ``(2k,)`` normalised state after the command.
             r_next: ``(2k,)`` the reference passed to :meth:`command`.
         """
-        k = self.k
-        y_pred = self.fwd.out
-        g_f = y_pred - y_next
-        self._pred_err_sum += float(np.abs(g_f).mean())
-        self._base_err_sum += float(np.abs(y_next - self.fwd.x[: 2 * k]).mean())
-        self._pred_err_n += 1
-        g_u = y_next[:k] - r_next[:k]
-        if self.config.residual:
-            g_u = g_u * self._unclipped  # a clipped command cannot be corrected further
-        self.fwd.backward(g_f, self._output_only)
-        self.inv.backward(g_u, self._output_only)
-        self._adam()
-        self._y_pred = y_pred.copy()
-
-    def _adam(self) -> None:
         c = self.config
-        n = self.n_learned
-        p = self.params[:n]
-        g = self.grads[:n]
-        m, v, tmp = self.m, self.v, self._tmp
-        self.step_count += 1
-        if c.weight_decay:
-            np.multiply(p, c.weight_decay, out=tmp)
-            g += tmp
-        # m = lerp(m, g, 1 - beta1); v = beta2 v + (1 - beta2) g^2  (torch's order)
-        np.subtract(g, m, out=tmp)
-        tmp *= 1.0 - c.beta1
-        m += tmp
-        v *= c.beta2
-        np.multiply(g, g, out=tmp)
-        tmp *= 1.0 - c.beta2
-        v += tmp
-        bc1 = 1.0 - c.beta1**self.step_count
-        bc2 = 1.0 - c.beta2**self.step_count
-        step_size = c.lr / bc1
-        np.sqrt(v, out=tmp)
-        tmp /= bc2**0.5
-        tmp += c.eps
-        np.divide(m, tmp, out=self._tmp2)
-        self._tmp2 *= step_size
-        p -= self._tmp2
+        self._yn_np[:] = y_next
+        self._r_np[:] = r_next
+        with torch.inference_mode():
+            torch.sub(self.fwd.out, self._yn, out=self._g_f)
+            torch.sub(self._yn, self._xf_y, out=self._diffs[1])
+            g_u = torch.sub(self._yn_k, self._r_k, out=self._g_u)
+            if c.residual:
+                g_u.mul_(self._unclipped)  # a clipped command cannot be corrected further
+            self.fwd.backward(self._g_f, self._output_only)
+            self.inv.backward(g_u, self._output_only)
+            self._err_sums.add_(self._diffs.abs_())
+            if self._fused_adam:
+                self._step.add_(1.0)
+                torch._fused_adam_(*self._adam_lists, lr=c.lr, beta1=c.beta1, beta2=c.beta2,
+                                   weight_decay=c.weight_decay, eps=c.eps, amsgrad=False,
+                                   maximize=False)
+            else:
+                self._adam_fallback()
+        self._steps += 1
+
+    def _adam_fallback(self) -> None:
+        """``torch.optim.Adam``'s own single-tensor step (for a torch without the kernel)."""
+        from torch.optim.adam import adam
+
+        c = self.config
+        adam(*self._adam_lists, foreach=False, amsgrad=False, beta1=c.beta1, beta2=c.beta2,
+             lr=c.lr, weight_decay=c.weight_decay, eps=c.eps, maximize=False)
 
     # -- statistics and state ---------------------------------------------------------
     def prediction_error(self) -> float | None:
         """Mean over this trial's steps of mean |y_pred - y| (normalised units)."""
-        if self._pred_err_n == 0:
+        if self._steps == 0:
             return None
-        return self._pred_err_sum / self._pred_err_n
+        return float(self._err_sums[0].sum()) / (self._steps * 2 * self.k)
 
     def prediction_baseline(self) -> float | None:
         """Mean |y(t+1) - y(t)| this trial: the error of predicting "no change".
@@ -262,9 +337,26 @@ class IMCController:
         IMC that barely moves is easy to predict); its error relative to this
         baseline is the fair measure of what it has learned.
         """
-        if self._pred_err_n == 0:
+        if self._steps == 0:
             return None
-        return self._base_err_sum / self._pred_err_n
+        return float(self._err_sums[1].sum()) / (self._steps * 2 * self.k)
+
+    def predict(self, y: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The forward model's prediction ``fwd([y, u])`` now (no state changes).
+
+        Args:
+            y: ``(2k,)`` normalised state.
+            u: ``(k,)`` command.
+
+        Returns:
+            ``(2k,)`` predicted next state.
+        """
+        f = self.fwd
+        with torch.inference_mode():
+            x = torch.from_numpy(np.concatenate([y, u]).astype(np.float64))
+            h = torch.addmv(f.b[0], f.W[0], x).relu_()
+            h = torch.addmv(f.b[1], f.W[1], h).relu_()
+            return torch.addmv(f.b[2], f.W[2], h).tanh_().numpy().copy()
 
     def learned_mask(self) -> np.ndarray:
         """``(n_total,)`` bool: which flat parameters learn."""
@@ -275,20 +367,24 @@ class IMCController:
     def state_arrays(self) -> dict[str, np.ndarray]:
         """Learned parameters, Adam moments and step (frozen ones follow from the seed)."""
         return {
-            "params": self.params[: self.n_learned].copy(),
-            "adam_m": self.m.copy(),
-            "adam_v": self.v.copy(),
+            "params": self._p[: self.n_learned].numpy().copy(),
+            "adam_m": self._m.numpy().copy(),
+            "adam_v": self._v.numpy().copy(),
             "adam_step": np.array([self.step_count], dtype=np.int64),
         }
 
     def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
         """Restore :meth:`state_arrays` (shapes checked)."""
-        for key, n in (("params", self.n_learned), ("adam_m", self.n_learned),
-                       ("adam_v", self.n_learned)):
-            a = np.asarray(arrays[key], dtype=np.float64)
+        n = self.n_learned
+        vals = {}
+        for key in ("params", "adam_m", "adam_v"):
+            a = np.ascontiguousarray(arrays[key], dtype=np.float64)
             if a.shape != (n,):
                 raise ValueError(f"checkpoint {key} has shape {a.shape}, expected {(n,)}")
-        self.params[: self.n_learned] = arrays["params"]
-        self.m[:] = arrays["adam_m"]
-        self.v[:] = arrays["adam_v"]
-        self.step_count = int(np.asarray(arrays["adam_step"]).reshape(-1)[0])
+            vals[key] = torch.from_numpy(a)
+        step = int(np.asarray(arrays["adam_step"]).reshape(-1)[0])
+        with torch.inference_mode():
+            self._p[:n].copy_(vals["params"])
+            self._m.copy_(vals["adam_m"])
+            self._v.copy_(vals["adam_v"])
+            self._step.fill_(float(step))

@@ -1,9 +1,10 @@
 """Adaptive internal model control, ``nn.Module`` reference implementation.
 
 Same rules, shapes and initial values as :class:`workers.controllers.imc.IMCController`
-but with autograd and ``torch.optim.Adam``. It is the specification the fast path is
-tested against and can be chosen in an experiment with ``controller_options:
-{impl: torch}`` (several times slower).
+(the implementation that runs by default) but written the plain way: ``nn.Sequential``
+models, the losses' gradients by autograd and ``torch.optim.Adam``. It is the
+specification the fast implementation is tested against and can be chosen in an
+experiment with ``controller_options: {impl: torch}`` (several times slower).
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ class TorchIMCController:
         rng: generator for the initial parameters (same draws as the fast path).
         name: the controller's name (``imc_<variant>`` unless a preset names it).
     """
+
+    impl = "torch"
 
     def __init__(self, k: int, config: IMCConfig, rng: np.random.Generator,
                  name: str | None = None) -> None:
@@ -140,6 +143,12 @@ class TorchIMCController:
     def prediction_baseline(self) -> float | None:
         """Mean |y(t+1) - y(t)| this trial (the "no change" predictor's error)."""
         return None if self._pred_err_n == 0 else self._base_err_sum / self._pred_err_n
+
+    def predict(self, y: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The forward model's prediction ``fwd([y, u])`` now (no state changes)."""
+        with torch.no_grad():
+            x = torch.from_numpy(np.concatenate([y, u]).astype(np.float64))
+            return self.forward_model(x).numpy().copy()
 
     def state_arrays(self) -> dict[str, np.ndarray]:
         """Same format as the fast path's checkpoint arrays."""
