@@ -133,8 +133,6 @@ class ExperimentSpec:
             raise ValueError(f"controller_options.coupling must be one of {COUPLINGS}")
         if opts.get("integrator", "heun") not in INTEGRATORS:
             raise ValueError(f"controller_options.integrator must be one of {INTEGRATORS}")
-        if opts.get("impl", "fast") not in ("fast", "torch"):
-            raise ValueError("controller_options.impl must be 'fast' or 'torch'")
         try:
             controller_config(self.controller, opts)
         except (ValueError, TypeError) as exc:
