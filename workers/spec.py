@@ -7,7 +7,13 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from robots.mjcf import PhysicsParams, ServoParams
-from workers.controllers import CONTROLLER_OPTION_KEYS, CONTROLLERS, controller_config
+from workers.controllers import (
+    CONTROLLER_OPTION_KEYS,
+    CONTROLLERS,
+    DEFAULT_IMPL,
+    IMC_IMPLS,
+    controller_config,
+)
 from workers.cpg import COUPLINGS, INTEGRATORS
 from workers.learners import LEARNERS, validate_learner_options
 
@@ -133,6 +139,8 @@ class ExperimentSpec:
             raise ValueError(f"controller_options.coupling must be one of {COUPLINGS}")
         if opts.get("integrator", "heun") not in INTEGRATORS:
             raise ValueError(f"controller_options.integrator must be one of {INTEGRATORS}")
+        if opts.get("impl", DEFAULT_IMPL) not in IMC_IMPLS:
+            raise ValueError(f"controller_options.impl must be one of {IMC_IMPLS}")
         try:
             controller_config(self.controller, opts)
         except (ValueError, TypeError) as exc:

@@ -131,3 +131,12 @@ def test_predict_is_the_forward_model_of_the_last_command(variant, fake_plant):
         np.testing.assert_allclose(fast.predict(y, u), ref.predict(y, u), atol=1e-12)
         p.step(u)
         fast.observe(p.y(), r), ref.observe(p.y(), r)
+
+
+def test_an_unknown_implementation_is_refused_by_the_spec():
+    from workers.spec import ExperimentSpec
+
+    with pytest.raises(ValueError,
+                       match=r"controller_options.impl must be one of \('fast', 'torch'\)"):
+        ExperimentSpec(body="spider", controller="imc_vanilla",
+                       controller_options={"impl": "numpy"}).validate()
