@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Query, Request
 
 from api.deps import NurseryDep
+from api.query import UNKNOWN_QUERY_RESPONSE, known_query_only
 from api.schemas import GridCreate, GridCreated, GridId, GridPublic, GridsPublic, Offset
 from service import grids
 from service.errors import InvalidInput
@@ -47,13 +48,17 @@ def create_grid(body: GridCreate, nursery: NurseryDep) -> GridCreated:
                        warnings=grids.grid_public(nursery.db, grid_id)["warnings"])
 
 
-@router.get("", response_model=GridsPublic, summary="List the grids")
+@router.get("", response_model=GridsPublic, summary="List the grids",
+            dependencies=[Depends(known_query_only)], responses=UNKNOWN_QUERY_RESPONSE)
 def list_grids(
     nursery: NurseryDep,
     offset: Offset = 0,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    order: Annotated[Literal["newest", "oldest"], Query(
+        description="newest (the default) or oldest first, by id; page with `oldest` "
+                    "where grids may be added meanwhile")] = "newest",
 ) -> GridsPublic:
-    data, count = grids.list_grids(nursery.db, offset=offset, limit=limit)
+    data, count = grids.list_grids(nursery.db, offset=offset, limit=limit, order=order)
     return GridsPublic(data=data, count=count)
 
 
