@@ -196,9 +196,13 @@ def parse_body_yaml(
 
 
 def parse_body(
-    data: Any, default_name: str = "custom", *, max_modules: int = MAX_BODY_MODULES
+    data: Any, default_name: str = "custom", *, max_modules: int = MAX_BODY_MODULES,
+    allow_hingeless: bool = False,
 ) -> Body:
     """Validate a body given as plain data (the parsed YAML mapping).
+
+    ``allow_hingeless`` accepts a tree with no hinge (a body being grown, never one to
+    simulate: nothing could move it).
 
     Raises:
         BodyError: as :func:`parse_body_yaml`; more than ``max_modules`` modules or a
@@ -237,7 +241,7 @@ def parse_body(
     builder = _Builder(max_modules)
     builder.place(core, CORE, "core", parent=None, slot=None, rotation=0, depth=0)
     body = Body(name=name, modules=builder.frozen(), description=str(description))
-    if body.hinge_count == 0:
+    if body.hinge_count == 0 and not allow_hingeless:
         raise BodyError("core", "the body has no hinge: nothing could move it")
     if body.hinge_count > MAX_HINGES:
         raise BodyError("core", f"{body.hinge_count} hinges; at most {MAX_HINGES} are supported")
