@@ -52,6 +52,13 @@ def _mount_dashboard(app: FastAPI) -> tuple[str, ...]:
     return tuple(open_paths())
 
 
+def _mount_docs(app: FastAPI) -> tuple[str, ...]:
+    """Mounts the offline API docs pages; returns the paths they need open."""
+    from api.dashboard.router import mount_docs
+
+    return mount_docs(app)
+
+
 def create_app(settings: Settings | None = None, *, nursery: Nursery | None = None) -> FastAPI:
     """The nursery REST app.
 
@@ -80,10 +87,13 @@ def create_app(settings: Settings | None = None, *, nursery: Nursery | None = No
         summary="Newborn modular robots learning to walk: grids of learning experiments.",
         version="1",
         lifespan=lifespan,
+        # /docs and /redoc from local files (api.dashboard.router.mount_docs), not a CDN
+        docs_url=None,
+        redoc_url=None,
     )
     app.state.nursery = nursery if nursery is not None else Nursery(settings)
 
-    from api.routes import bodies, compare, experiments, exports, grids, health, jobs
+    from api.routes import bodies, compare, evolutions, experiments, exports, grids, health, jobs
 
     api = APIRouter(prefix=API_PREFIX)
     api.include_router(grids.router)
@@ -92,13 +102,14 @@ def create_app(settings: Settings | None = None, *, nursery: Nursery | None = No
     api.include_router(bodies.router)
     api.include_router(exports.router)
     api.include_router(compare.router)
+    api.include_router(evolutions.router)
     analysis = _analysis_router()
     if analysis is not None:
         api.include_router(analysis)
     app.include_router(api)
     app.include_router(health.router)
     install_error_handlers(app)
-    open_paths = OPEN_PATHS
+    open_paths = OPEN_PATHS + _mount_docs(app)
     if settings.dashboard:
         open_paths += _mount_dashboard(app)
     install_openapi(app, token=bool(settings.token), open_paths=OPEN_PATHS,

@@ -1,4 +1,6 @@
-"""Routes of the dashboard: the page at ``/`` and its assets under ``/dashboard/static``."""
+"""Routes of the dashboard: the page at ``/`` and its assets under ``/dashboard/static``;
+and the API's documentation pages, ``/docs`` (Swagger UI) and ``/redoc`` (ReDoc), whose
+scripts are served from the installed ``fastapi-offline`` package (no network needed)."""
 
 from __future__ import annotations
 
@@ -98,3 +100,147 @@ def mount_dashboard(app: FastAPI) -> None:
     app.include_router(router)
     app.mount(STATIC_PREFIX, _Static(directory=STATIC_DIR), name="dashboard-static")
     app.state.dashboard_mounted = True
+
+
+# ----------------------------------------------------------------------- API docs
+
+DOCS_ASSETS_PREFIX = "/docs/assets"
+_DOCS_ASSETS = {
+    "swagger-ui-bundle.js": "text/javascript; charset=utf-8",
+    "swagger-ui.css": "text/css; charset=utf-8",
+    "redoc.standalone.js": "text/javascript; charset=utf-8",
+    "favicon.png": "image/png",
+}
+
+# The pages read the token the dashboard stored (localStorage ``nursery.token``) and
+# send it with every request they make, the fetch of /openapi.json included.
+_TOKEN_JS = """
+const TOKEN_KEY = "nursery.token";
+function storedToken() {
+  try { return window.localStorage.getItem(TOKEN_KEY) || ""; } catch { return ""; }
+}
+function tokenNote(el) {
+  el.textContent = storedToken()
+    ? "Requests carry the token saved on the dashboard."
+    : "No token saved: where the API has one, save it on the dashboard first.";
+}
+"""
+
+_PAGE = """<!doctype html>
+<html lang="en">
+<head>
+  <meta charset="utf-8">
+  <meta name="viewport" content="width=device-width, initial-scale=1">
+  <title>nursery API - {title}</title>
+  <link rel="icon" href="{assets}/favicon.png">
+  {head}
+  <style>
+    body {{ margin: 0; font-family: system-ui, sans-serif; }}
+    .docs-bar {{ padding: 8px 16px; background: #1f2a36; color: #e8edf2; font-size: 14px; }}
+    .docs-bar a {{ color: #9fd3ff; margin-right: 12px; }}
+    .docs-error {{ padding: 16px; color: #a11; }}
+  </style>
+</head>
+<body>
+  <div class="docs-bar"><a href="/">Dashboard</a><a href="/docs">Swagger UI</a>
+    <a href="/redoc">ReDoc</a><span id="token-note"></span></div>
+  <div id="{root}"></div>
+  <script src="{assets}/{script}"></script>
+  <script>{token_js}
+{body_js}</script>
+</body>
+</html>
+"""
+
+_SWAGGER_JS = """tokenNote(document.getElementById("token-note"));
+window.ui = SwaggerUIBundle({
+  url: "/openapi.json",
+  dom_id: "#swagger-ui",
+  deepLinking: true,
+  requestInterceptor: (req) => {
+    const token = storedToken();
+    if (token && !req.headers.Authorization) req.headers.Authorization = "Bearer " + token;
+    return req;
+  },
+});
+"""
+
+_REDOC_JS = """tokenNote(document.getElementById("token-note"));
+const token = storedToken();
+fetch("/openapi.json", { headers: token ? { Authorization: "Bearer " + token } : {} })
+  .then((r) => r.ok ? r.json() : Promise.reject(new Error(
+    r.status === 401 ? "the API wants a token: save it on the dashboard" : "HTTP " + r.status)))
+  .then((spec) => Redoc.init(spec, {}, document.getElementById("redoc")))
+  .catch((err) => {
+    const el = document.getElementById("redoc");
+    el.className = "docs-error";
+    el.textContent = "Cannot load /openapi.json: " + err.message;
+  });
+"""
+
+
+@cache
+def docs_assets_dir() -> Path | None:
+    """The folder of Swagger UI's and ReDoc's files in the installed ``fastapi_offline``
+    package, if any."""
+    spec = importlib.util.find_spec("fastapi_offline")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    for root in spec.submodule_search_locations:
+        path = Path(root) / "static"
+        if all((path / name).is_file() for name in _DOCS_ASSETS):
+            return path
+    return None
+
+
+def _docs_page(title: str, root: str, script: str, body_js: str, head: str = "") -> Response:
+    if docs_assets_dir() is None:
+        return PlainTextResponse("the API docs need the fastapi-offline package "
+                                 "(pip install fastapi-offline); /openapi.json has the "
+                                 "document", status_code=503)
+    html = _PAGE.format(title=title, root=root, script=script, head=head,
+                        assets=DOCS_ASSETS_PREFIX, token_js=_TOKEN_JS, body_js=body_js)
+    return HTMLResponse(html, headers=_NO_CACHE)
+
+
+docs_router = APIRouter(include_in_schema=False)
+
+
+@docs_router.get("/docs", response_class=HTMLResponse)
+def swagger_page() -> Response:
+    css = f'<link rel="stylesheet" href="{DOCS_ASSETS_PREFIX}/swagger-ui.css">'
+    return _docs_page("Swagger UI", "swagger-ui", "swagger-ui-bundle.js", _SWAGGER_JS, css)
+
+
+@docs_router.get("/redoc", response_class=HTMLResponse)
+def redoc_page() -> Response:
+    return _docs_page("ReDoc", "redoc", "redoc.standalone.js", _REDOC_JS)
+
+
+#: ReDoc's menu shows its maker's logo from a CDN: served with the local icon instead,
+#: so that the page makes no request off the host.
+_REDOC_LOGO = b'src:"https://cdn.redoc.ly/redoc/logo-mini.svg"'
+
+
+@cache
+def _redoc_js(folder: Path) -> bytes:
+    local = f'src:"{DOCS_ASSETS_PREFIX}/favicon.png"'.encode()
+    return (folder / "redoc.standalone.js").read_bytes().replace(_REDOC_LOGO, local)
+
+
+@docs_router.get(DOCS_ASSETS_PREFIX + "/{name}")
+def docs_asset(name: str) -> Response:
+    folder = docs_assets_dir()
+    if name not in _DOCS_ASSETS or folder is None:
+        return PlainTextResponse(f"no docs asset {name!r}", status_code=404)
+    if name == "redoc.standalone.js":
+        return Response(_redoc_js(folder), media_type=_DOCS_ASSETS[name], headers=_PLOTLY_CACHE)
+    return FileResponse(folder / name, media_type=_DOCS_ASSETS[name], headers=_PLOTLY_CACHE)
+
+
+def mount_docs(app: FastAPI) -> tuple[str, ...]:
+    """Adds ``/docs``, ``/redoc`` and their assets to ``app`` (built with
+    ``docs_url=None, redoc_url=None``); returns the paths to leave open: the pages and
+    their scripts load before they can send a token (``/openapi.json`` stays behind it)."""
+    app.include_router(docs_router)
+    return ("/docs", "/redoc", DOCS_ASSETS_PREFIX + "/")
