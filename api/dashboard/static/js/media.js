@@ -2,7 +2,7 @@
 // The image is fetched with the bearer token (an <img src> cannot send one) and only
 // when the server has the route, so a missing picture is a note, not a console error.
 
-import { ApiError, blob, hasRoute } from "./api.js";
+import { API, ApiError, blob, hasRoute, send } from "./api.js";
 import { h } from "./dom.js";
 
 export const MISSING = "picture not available";
@@ -40,4 +40,21 @@ export function picture(route, path, alt, waiting = "loading picture…") {
     }
   })();
   return fig;
+}
+
+/**
+ * A replay the server renders on demand (a trial's path or gait): asked again while it
+ * answers 202 (its progress, passed to `onProgress`), resolved with the Response.
+ * @param {string} path  the /api/v1 path
+ * @param {(p: object) => void} onProgress
+ * @param {() => boolean} cancelled  stops asking once true (the page was left)
+ */
+export async function replay(path, onProgress, cancelled = () => false) {
+  for (;;) {
+    const resp = await send(`${API}${path}${path.includes("?") ? "&" : "?"}wait=1.5`);
+    if (resp.status !== 202) return resp;
+    onProgress(await resp.json());
+    if (cancelled()) throw new ApiError(0, "left the page", path);
+    await new Promise((ok) => setTimeout(ok, 500));
+  }
 }

@@ -9,6 +9,7 @@ import { picture } from "../media.js";
 import { purge, plotBox } from "../plot.js";
 import { poll } from "../poll.js";
 import { bestSoFar, renderExperimentCurve } from "../charts/fitness.js";
+import { renderParallel } from "../charts/parallel.js";
 import { failure } from "./common.js";
 
 const TRIAL_COLUMNS = [
@@ -73,7 +74,7 @@ function bestParams(e, rows) {
     h("p", {}, `Trial ${best.number}, fitness ${num(best.fitness)}: ${params.length} CPG parameters s in [0, 1], weight w = 2s − 1.`),
     table(
       ["parameter", "s", "w"],
-      params.map((s, i) => [`params_${i}`, num(s), num(2 * s - 1)]),
+      params.map((s, i) => [h("code", {}, (e.parameter_names || [])[i] || `params_${i}`), num(s), num(2 * s - 1)]),
       { class: "grid-table params" },
     ),
   );
@@ -83,8 +84,12 @@ function bestParams(e, rows) {
 // fitness is kept but suspect. Rows stored before the count existed have null.
 const isUnstable = (r) => typeof r.unstable === "number" && r.unstable > 0;
 
-function trialCell(key, r, bestSoFarValue) {
+function trialCell(key, r, bestSoFarValue, experimentId) {
   if (key === "best") return h("td", {}, num(bestSoFarValue));
+  if (key === "number" && experimentId !== undefined) {
+    const mark = isUnstable(r) ? h("span", { class: "unstable-mark", "aria-label": "unstable", title: `unstable physics: MuJoCo flagged ${r.unstable} bad state(s) in this trial; its fitness is suspect` }, "⚠ ") : null;
+    return h("td", {}, mark, h("a", { href: `#/experiments/${experimentId}/trials/${r.number}`, class: "trial-link", title: "open the trial: parameters, path, gait" }, num(r.number)));
+  }
   if (key === "number" && isUnstable(r)) {
     const why = `unstable physics: MuJoCo flagged ${r.unstable} bad state(s) in this trial; its fitness is suspect`;
     return h("td", { title: why }, h("span", { class: "unstable-mark", "aria-label": "unstable" }, "⚠ "), num(r.number));
@@ -92,7 +97,8 @@ function trialCell(key, r, bestSoFarValue) {
   return h("td", {}, num(r[key]));
 }
 
-export function trialsTable(rows, bestTrial) {
+/** The trials table; with `experimentId`, each trial number links to its trial page. */
+export function trialsTable(rows, bestTrial, experimentId) {
   const best = bestSoFar(rows.map((r) => r.fitness));
   const tbody = h(
     "tbody",
@@ -104,7 +110,7 @@ export function trialsTable(rows, bestTrial) {
           class: [r.number === bestTrial ? "best" : null, isUnstable(r) ? "unstable" : null].filter(Boolean).join(" ") || null,
           dataset: { trial: r.number, ...(isUnstable(r) ? { unstable: r.unstable } : {}) },
         },
-        TRIAL_COLUMNS.map(([k]) => trialCell(k, r, best[i])),
+        TRIAL_COLUMNS.map(([k]) => trialCell(k, r, best[i], experimentId)),
       ),
     ),
   );
@@ -125,8 +131,10 @@ export function experimentView(root, id) {
   const gait = section("Gait of the best trial", "experiment-gait");
   const params = section("Best trial's parameters", "experiment-params");
   const trials = section("Trials", "experiment-trials");
-  root.append(head.el, curve.el, h("div", { class: "two" }, gait.el, params.el), trials.el);
+  const parallel = section("Parameters against fitness", "experiment-parallel");
+  root.append(head.el, curve.el, h("div", { class: "two" }, gait.el, params.el), parallel.el, trials.el);
   const plot = plotBox("experiment-curve");
+  const parcoords = plotBox("experiment-parallel");
   const csv = downloadButton("Download CSV", `/experiments/${id}/trials?format=csv`, `experiment-${id}.csv`);
 
   let rows = [];
@@ -159,13 +167,16 @@ export function experimentView(root, id) {
       fill(curve.body, note("no data yet: no trial has finished"));
       fill(trials.body, note("no trials yet"));
       fill(params.body, note("no trial yet"));
+      fill(parallel.body, note("no trials yet"));
     } else {
       if (!curve.body.contains(plot)) fill(curve.body, plot);
       renderExperimentCurve(plot, rows);
       const unstable = rows.filter(isUnstable).length;
       const flagged = unstable ? `${unstable} with unstable physics (⚠). ` : "";
-      fill(trials.body, h("p", {}, `${rows.length} trial(s). ${flagged}`, csv), trialsTable(rows, e.best_trial));
+      fill(trials.body, h("p", {}, `${rows.length} trial(s). ${flagged}`, csv), trialsTable(rows, e.best_trial, id));
       fill(params.body, bestParams(e, rows));
+      if (!parallel.body.contains(parcoords)) fill(parallel.body, parcoords);
+      renderParallel(parcoords, rows, e.parameter_names);
     }
     // The gait is rendered on demand from the best trial: ask once it is final.
     const key = `${e.best_trial}`;
@@ -181,5 +192,6 @@ export function experimentView(root, id) {
   return () => {
     stopNow();
     purge(plot);
+    purge(parcoords);
   };
 }
