@@ -21,15 +21,16 @@ message in one line (``HTTP 404: no grid 7``); see docs/client.md.
 from __future__ import annotations
 
 import io
+import os
 import sys
 import time
 import warnings
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import httpx
-from pydantic_settings import BaseSettings, SettingsConfigDict
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -58,13 +59,29 @@ _GRID_PAGE = 1000
 _EXPERIMENT_PAGE = 1000
 
 
-class ClientSettings(BaseSettings):
-    """Where a client finds the service: ``NURSERY_URL`` and ``NURSERY_TOKEN``."""
+#: Where a client looks for the service when neither it nor ``NURSERY_URL`` says.
+DEFAULT_URL = "http://127.0.0.1:8000"
 
-    model_config = SettingsConfigDict(env_prefix="NURSERY_", extra="ignore")
 
-    url: str = "http://127.0.0.1:8000"
-    token: str | None = None
+def _environment(name: str) -> str | None:
+    """``NURSERY_<NAME>`` from the environment, the variable's name in any case."""
+    key = f"NURSERY_{name}".upper()
+    if key in os.environ:
+        return os.environ[key]
+    return next((v for k, v in os.environ.items() if k.upper() == key), None)
+
+
+@dataclass
+class ClientSettings:
+    """Where a client finds the service: ``NURSERY_URL`` (else :data:`DEFAULT_URL`) and
+    ``NURSERY_TOKEN``, read from the environment when made.
+
+    A plain dataclass, not a settings model: a client (and the ``nursery`` command line)
+    starts without importing pydantic.
+    """
+
+    url: str = field(default_factory=lambda: _environment("url") or DEFAULT_URL)
+    token: str | None = field(default_factory=lambda: _environment("token"))
 
 
 # --------------------------------------------------------------------------- errors
@@ -184,6 +201,19 @@ def _ids(values: Iterable[int]) -> str:
 # --------------------------------------------------------------------------- client
 
 
+class _RefuseHttps(httpx.BaseTransport):
+    """The https transport of a client made for a plain-http service, which has no TLS
+    context to verify a certificate with: it refuses the request."""
+
+    def __init__(self, service: str) -> None:
+        self.service = service
+
+    def handle_request(self, request: httpx.Request) -> httpx.Response:
+        raise httpx.UnsupportedProtocol(
+            f"{request.url}: an https URL, for a client of the plain-http service "
+            f"{self.service}; make a Client for the https URL instead", request=request)
+
+
 class Client:
     """The service's REST API as Python methods.
 
@@ -206,7 +236,13 @@ class Client:
         self.url = url.rstrip("/")
         self.timeout = timeout
         headers = {"Authorization": f"Bearer {token}"} if token else {}
-        self.http = httpx.Client(base_url=self.url, headers=headers, timeout=timeout)
+        # A plain-http service needs no TLS: httpx would load its CA bundle for every
+        # client (a good part of a command's start-up). Such a client refuses https URLs
+        # instead of sending them unverified.
+        tls: dict[str, Any] = {}
+        if self.url.lower().startswith("http://"):
+            tls = {"verify": False, "mounts": {"https://": _RefuseHttps(self.url)}}
+        self.http = httpx.Client(base_url=self.url, headers=headers, timeout=timeout, **tls)
 
     def __enter__(self) -> Client:
         return self
@@ -261,7 +297,9 @@ class Client:
         """Queues a grid: a dict of its fields, or the path of a YAML or JSON grid file.
 
         A file is read with the service's own loader, which refuses a key given twice
-        (two variants of one name). Each of the service's ``warnings`` is also emitted
+        (two variants of one name); a ``bodies`` entry that is a body file beside it
+        (``bodies/crab.yaml``) is uploaded first, or matched to the stored body of that
+        name (:mod:`api.bodyfiles`). Each of the service's ``warnings`` is also emitted
         with ``warnings.warn(..., NurseryWarning)``.
 
         Returns:
@@ -270,10 +308,14 @@ class Client:
         Raises:
             InvalidRequest: a field of the grid is wrong (``.errors`` names it).
             ValueError: the file names a key twice, or is not a mapping.
-            FileNotFoundError: no such file.
+            FileNotFoundError: no such file (or body file).
+            ConflictError: a different body holds a body file's name.
         """
         if isinstance(spec, (str, Path)):
-            spec = read_grid_file(spec)
+            from api.bodyfiles import upload_body_files
+
+            grid = read_grid_file(spec)
+            spec, _ = upload_body_files(self, grid, Path(spec).parent)
         elif not isinstance(spec, dict):
             raise TypeError(f"a grid is a dict or a file path, not {type(spec).__name__}")
         created = self.post(f"{API}/grids", spec)
@@ -324,7 +366,7 @@ class Client:
 
     def grids(self) -> list[dict[str, Any]]:
         """Every grid (all pages), oldest first, each with its state counts and trials."""
-        return self._all_pages(f"{API}/grids", _GRID_PAGE)
+        return self._all_pages(f"{API}/grids", _GRID_PAGE, order="oldest")
 
     def grid(self, grid: int) -> dict[str, Any]:
         """One grid: its settings, ``states`` (experiments per state), ``trials_done``,
@@ -555,7 +597,7 @@ def read_grid_file(path: str | Path) -> dict[str, Any]:
         ValueError: a key given twice (``RepeatedKey``), or not a mapping.
         yaml.YAMLError: not YAML or JSON.
     """
-    from service.bodies import load_unique_yaml  # the physics' imports only when needed
+    from service.yamlfiles import load_unique_yaml  # PyYAML only, no physics
 
     file = Path(path)
     data = load_unique_yaml(file.read_text())

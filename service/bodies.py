@@ -1,6 +1,9 @@
 """Bodies as the service and its clients see them: summaries, MJCF, validation, pictures.
 
 The one door from the clients (api/) to robots/: the layering keeps api/ off the physics.
+Importing it is light (the body files and the MJCF writer are plain Python): MuJoCo is
+imported only by what simulates or renders (:func:`describe_body`'s bounding box,
+:func:`render_body_png`).
 """
 
 from __future__ import annotations
@@ -18,7 +21,6 @@ from robots.body import (
     parse_body_yaml,
 )
 from robots.mjcf import build_mjcf, mjcf_hash
-from robots.sim import Simulation
 from robots.yamlsafe import RepeatedKey, YamlTooLarge, load_unique_yaml
 
 __all__ = [
@@ -47,7 +49,9 @@ def body_from(name: str, yaml_text: str | None = None) -> Body:
 
 
 def describe_body(body: Body) -> dict[str, Any]:
-    """Counts, mass, bounding box (settled, m) and MJCF hash of a body."""
+    """Counts, mass, bounding box (settled, m) and MJCF hash of a body (simulates it)."""
+    from robots.sim import Simulation
+
     sim = Simulation(body)
     lo, hi = sim.bounding_box()
     return {
@@ -80,5 +84,6 @@ def render_body_png(body: Body, width: int = 640, height: int = 480) -> bytes:
     """A picture of the settled body, rendered offscreen (MUJOCO_GL, default egl)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from robots.render import png_bytes, render_frame
+    from robots.sim import Simulation
 
     return png_bytes(render_frame(Simulation(body), width=width, height=height))

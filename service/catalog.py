@@ -1,5 +1,10 @@
 """Bodies, controllers and learners a grid may name: the builtin bodies plus the custom
-bodies stored in the database."""
+bodies stored in the database.
+
+A body is described the same way whether builtin or custom (:func:`describe`): its
+modules, hinges, neighbour pairs, CPG weights, mass, description, YAML, MJCF hash and
+parameter names; one body alone (:func:`get_body`) adds its settled bounding box.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,7 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from db import store
@@ -22,7 +28,7 @@ from robots.body import (
 )
 from robots.mjcf import mjcf_hash
 from service import bodies
-from service.errors import InvalidInput, NotFound, RenderUnavailable
+from service.errors import Conflict, InvalidInput, NotFound, RenderUnavailable
 
 #: A custom body's name, matched whole (``\Z``: a trailing newline is no part of a name).
 BODY_NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}\Z")
@@ -70,44 +76,48 @@ def builtin_names() -> list[str]:
     return list(builtin_body_names())
 
 
-def resolve_body(session: Session, name: str) -> ResolvedBody | None:
-    """A builtin body by name, else a custom body stored in the database, else None."""
-    if name in builtin_names():
-        return _builtin(name)
-    row = store.get_body(session, name)
-    if row is None:
-        return None
+@functools.lru_cache(maxsize=256)
+def _parse_stored(name: str, yaml_text: str) -> Body:
     # Stored bodies passed the cap in force when they were added.
-    body = parse_body_yaml(row.yaml_text, default_name=name, max_modules=MAX_BODY_MODULES_CEILING)
+    return parse_body_yaml(yaml_text, default_name=name, max_modules=MAX_BODY_MODULES_CEILING)
+
+
+def _resolve_row(row: Any) -> ResolvedBody:
+    body = _parse_stored(row.name, row.yaml_text)
     return ResolvedBody(
-        name=name,
+        name=row.name,
         body=body,
         yaml_text=row.yaml_text,
         mjcf_sha256=row.mjcf_sha256 or mjcf_hash(body),
     )
 
 
+def resolve_body(session: Session, name: str) -> ResolvedBody | None:
+    """A builtin body by name, else a custom body stored in the database, else None."""
+    if name in builtin_names():
+        return _builtin(name)
+    row = store.get_body(session, name)
+    return None if row is None else _resolve_row(row)
+
+
 def describe(resolved: ResolvedBody, *, detail: bool = False) -> dict[str, Any]:
+    """The facts of a body, the same for a builtin and a custom one: the counts of
+    :meth:`Body.summary`, ``builtin``, ``yaml`` (the body file's text), ``mjcf_sha256``
+    and ``parameter_names``; with ``detail`` also the settled ``bounding_box`` (which
+    takes a short simulation)."""
     d = dict(bodies.describe_body(resolved.body) if detail else resolved.body.summary())
     d["name"] = resolved.name
     d["builtin"] = resolved.builtin
     d["mjcf_sha256"] = resolved.mjcf_sha256
-    if resolved.yaml_text is not None:
-        d["yaml"] = resolved.yaml_text
+    d["yaml"] = resolved.body.source if resolved.yaml_text is None else resolved.yaml_text
+    d["parameter_names"] = resolved.body.parameter_names
     return d
 
 
 def list_bodies(session: Session) -> list[dict[str, Any]]:
+    """Every body: the builtin ones in the thesis' order, then the custom ones by name."""
     out = [describe(_builtin(n)) for n in builtin_names()]
-    for row in store.list_custom_bodies(session):
-        out.append(
-            {
-                "name": row.name,
-                "builtin": False,
-                "hinges": row.hinge_count,
-                "mjcf_sha256": row.mjcf_sha256,
-            }
-        )
+    out += [describe(_resolve_row(row)) for row in store.list_custom_bodies(session)]
     return out
 
 
@@ -127,16 +137,16 @@ def add_body(
         max_modules: the most modules a body may have (``Settings.max_body_modules``).
 
     Raises:
-        InvalidInput: a bad name, a taken name, or a body that cannot be built
-            (the message names the offending module path), has more than
-            ``max_modules`` modules or is too large a YAML text.
+        InvalidInput: a bad name, or a body that cannot be built (the message names the
+            offending module path), has more than ``max_modules`` modules or is too
+            large a YAML text.
+        Conflict: the name is taken, by a builtin or a stored body.
     """
     if not isinstance(name, str) or not BODY_NAME_RE.match(name):
         raise InvalidInput(
             ("body", "name"), "must be 1-64 letters, digits, '_', '.' or '-', starting alnum"
         )
-    if name in builtin_names() or store.get_body(session, name) is not None:
-        raise InvalidInput(("body", "name"), f"a body named {name!r} exists already")
+    _check_free(session, name)
     try:
         body = bodies.validate_body_text(yaml_text, default_name=name, max_modules=max_modules)
         digest = mjcf_hash(body)
@@ -147,10 +157,47 @@ def add_body(
         raise InvalidInput(("body", "yaml"), f"invalid body: {exc}") from None
     if body.hinge_count < 1:
         raise InvalidInput(("body", "yaml"), "a body needs at least one hinge to learn to walk")
-    store.add_body(
-        session, name=name, yaml_text=yaml_text, hinge_count=body.hinge_count, mjcf_sha256=digest
-    )
+    try:
+        with session.begin_nested():
+            store.add_body(session, name=name, yaml_text=yaml_text,
+                           hinge_count=body.hinge_count, mjcf_sha256=digest)
+    except IntegrityError:  # added by another request meanwhile
+        raise _taken(name) from None
     return describe(ResolvedBody(name=name, body=body, yaml_text=yaml_text, mjcf_sha256=digest))
+
+
+def _taken(name: str) -> Conflict:
+    if name in builtin_names():
+        return Conflict(f"a builtin body is named {name!r}; give the custom body another name")
+    return Conflict(f"a body named {name!r} exists already; give it another name, or delete "
+                    "the stored one first (DELETE /api/v1/bodies/{name}) if no experiment "
+                    "uses it")
+
+
+def _check_free(session: Session, name: str) -> None:
+    if name in builtin_names() or store.get_body(session, name) is not None:
+        raise _taken(name)
+
+
+def delete_body(session: Session, name: str) -> None:
+    """Removes a custom body that no experiment uses.
+
+    Raises:
+        NotFound: no body of that name.
+        Conflict: a builtin body, or one that experiments use (the message says how many,
+            and of which grids).
+    """
+    if name in builtin_names():
+        raise Conflict(f"{name!r} is a builtin body; only custom bodies can be deleted")
+    if store.get_body(session, name) is None:
+        raise NotFound(f"no body named {name!r}")
+    count, grids = store.body_usage(session, name)
+    if count:
+        shown = ", ".join(map(str, grids[:10])) + (", ..." if len(grids) > 10 else "")
+        raise Conflict(
+            f"body {name!r} is used by {count} experiment{'s' if count != 1 else ''} "
+            f"(grid{'s' if len(grids) != 1 else ''} {shown}); it cannot be deleted")
+    store.delete_body(session, name)
 
 
 def body_picture(session: Session, name: str, media_dir: Any) -> bytes:

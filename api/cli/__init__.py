@@ -6,6 +6,11 @@ work itself fails or a service answers an error or cannot be reached, 3 when ``s
 interrupted, 141 when the reader of its output went away (``nursery experiments -f json |
 head``: the rest of the output is dropped, nothing printed, as a command killed by
 SIGPIPE).
+
+Every verb starts without importing torch, MuJoCo, Ray, SQLAlchemy or the numerics: the
+verbs that talk to a service need httpx (and PyYAML for a grid file); ``run``,
+``bodies show`` (a settled bounding box) and ``bodies render`` import the physics
+when they run, ``serve`` and ``reproduce`` the service.
 """
 
 from __future__ import annotations
@@ -15,9 +20,10 @@ import os
 import sys
 from collections.abc import Sequence
 
-from api.cli import bodies, compare, remote, reproduce, run
+from api.cli import bodies, compare, evolution, remote, reproduce, run
 from api.cli.errors import CliError, UsageError
-from api.client import NurseryError
+from api.cli.parsing import OneLineParser
+from api.client import DEFAULT_URL, NurseryError
 
 #: The exit status when stdout's reader has gone (128 + SIGPIPE, as the shell reports a
 #: command SIGPIPE killed).
@@ -28,23 +34,63 @@ exit codes: 0 success; 2 bad input; 1 the work failed, or the service answered a
 or could not be reached (one line on stderr); 3 submit --wait saw experiments cancelled
 (none failed); 130 interrupted; 141 the output's reader went away (| head)"""
 
+ENVIRONMENT = f"""\
+environment:
+  NURSERY_URL      the service the client commands talk to (default {DEFAULT_URL});
+                   --url overrides it
+  NURSERY_TOKEN    the bearer token sent to a service that requires one; for serve,
+                   the token it requires (unset: none)
+  NURSERY_HOST, NURSERY_PORT
+                   where serve listens (default 127.0.0.1 and 8000)
+  NURSERY_DB_URL   the database of serve and of reproduce without --url
+                   (default sqlite:///nursery.db)
+  MUJOCO_GL        MuJoCo's GL backend; egl or osmesa to render without a display
+                   (bodies render)
+  the service's other settings (NURSERY_MAX_RUNNING, ...): docs/service.md"""
 
-class _OneLineParser(argparse.ArgumentParser):
-    """argparse, but bad arguments print one line (not the usage block) and exit 2."""
+DESCRIPTION = """\
+Grids of robot-learning experiments: submit them to a nursery service and follow,
+analyse and export them; look at the robot bodies; run one experiment here.
 
-    def error(self, message: str) -> None:  # type: ignore[override]
-        raise UsageError(f"{self.prog}: {message}")
+nursery COMMAND --help: a command's options, each with its default."""
+
+
+def package_version() -> str:
+    """The installed package's version (``unknown`` when it is run from a bare tree)."""
+    import importlib.metadata
+
+    try:
+        return importlib.metadata.version("nursery")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
+class _Version(argparse.Action):
+    """``--version``: the version is looked up only when asked for."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS,
+                 default: str = argparse.SUPPRESS, help: str | None = None) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=default, help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        print(f"nursery {package_version()}")
+        parser.exit()
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _OneLineParser(prog="nursery", description=__doc__.splitlines()[0],
-                            epilog=EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    subs = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
+    parser = OneLineParser(
+        prog="nursery", description=DESCRIPTION,
+        epilog=EXIT_CODES + "\n\n" + ENVIRONMENT)
+    parser.add_argument("--version", action=_Version, help="print the version and exit")
+    subs = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser,
+                                 metavar="COMMAND", title="commands")
     bodies.register(subs)
     run.register(subs)
     remote.register(subs)
     compare.register(subs)
     reproduce.register(subs)
+    evolution.register(subs)
     return parser
 
 

@@ -1,31 +1,22 @@
-"""The CLI's client: ``api.client.Client`` whose errors become exit codes and one line.
+"""The CLI's client: ``api.client.Client`` as the commands make it.
 
-Exit 1 when the service answers an error or cannot be reached; the line says which
-(the service's own message for a 4xx, e.g. which field of a grid file is wrong).
+Its errors stay the client's typed ones (:class:`~api.client.NurseryError` and its
+subclasses, so that a command can tell a 404 or a 409 from others); ``api.cli.main``
+turns any of them into exit 1 and one line that says which (the service's own message
+for a 4xx, e.g. which field of a grid file is wrong).
 """
 
 from __future__ import annotations
 
-from typing import Any
-
-import httpx
-
-from api.cli.errors import CliError
 from api.client import Client as _Client
-from api.client import ClientSettings, NurseryError, describe_error
+from api.client import ClientSettings, describe_error
 
 __all__ = ["Client", "ClientSettings", "describe_error"]
 
 
 class Client(_Client):
-    """The public client, with each service error re-raised as ``CliError``."""
+    """The public client, told where and with which token by the command line."""
 
     def __init__(self, url: str, token: str | None = None, timeout: float = 30.0) -> None:
         # the CLI says where and with which token; an empty token means none
         super().__init__(url, token or "", timeout)
-
-    def request(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
-        try:
-            return super().request(method, path, **kwargs)
-        except NurseryError as exc:
-            raise CliError(str(exc)) from None

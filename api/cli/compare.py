@@ -12,6 +12,8 @@ import json
 from typing import Any
 
 from api.cli.errors import UsageError
+from api.cli.parsing import add_command
+from api.client import DEFAULT_URL
 
 API = "/api/v1"
 #: Where along the budget the curve table samples the mean best-so-far fitness.
@@ -19,14 +21,19 @@ CURVE_FRACTIONS = (0.1, 0.25, 0.5, 0.75, 1.0)
 
 
 def register(subs: argparse._SubParsersAction) -> None:
-    p = subs.add_parser("compare", help="compare the conditions of several grids, by body")
-    p.add_argument("grids", nargs="+", type=int, metavar="GRID")
+    p = add_command(subs, "compare", "compare the conditions of several grids, by body",
+                    "Compares the conditions (controller, learner, variant) of several grids "
+                    "body by body: mean best-so-far curves, end values, and t-tests over "
+                    "bodies and per body with Holm's correction (GET /api/v1/compare).")
+    p.add_argument("grids", nargs="+", type=int, metavar="GRID", help="two or more grid ids")
     p.add_argument("--bodies", nargs="+", help="bodies to match (default: those every grid has)")
     p.add_argument("--truncate", action="store_true",
                    help="grids with different trial counts: compare the first trials of each")
-    p.add_argument("--kind", choices=["best", "raw"], default="best")
-    p.add_argument("-f", "--format", choices=["table", "json"], default="table")
-    p.add_argument("--url", help="the service (default NURSERY_URL or http://127.0.0.1:8000)")
+    p.add_argument("--kind", choices=["best", "raw"], default="best",
+                   help="curves of the best so far, or of each trial's own fitness")
+    p.add_argument("-f", "--format", choices=["table", "json"], default="table",
+                   help="output format")
+    p.add_argument("--url", help=f"the service (default: NURSERY_URL, else {DEFAULT_URL})")
     p.set_defaults(handler=_compare)
 
 

@@ -1,7 +1,9 @@
 """The CLI commands that talk to a running service over REST.
 
-``serve`` starts one; ``submit``, ``status``, ``experiments``, ``trials``, ``export``,
+``serve`` starts one; ``submit``, ``status``, ``grids``, ``experiments``, ``trials``, ``export``,
 ``cancel``, ``resume``, ``extend``, ``curves``, ``stats``, ``retest`` and ``report`` use it.
+Importing this module imports httpx and PyYAML, nothing of the service's numerics or
+physics (``serve`` imports the service when it runs).
 """
 
 from __future__ import annotations
@@ -19,12 +21,14 @@ from typing import Any
 import httpx
 import yaml
 
+from api.bodyfiles import upload_body_files
 from api.cli.client import Client, ClientSettings
 from api.cli.errors import CliError, UsageError
-from api.cli.progress import ProgressBar, format_seconds
-from api.client import JobFailed
-from service.analysis.numbers import format_number
-from service.bodies import RepeatedKey, load_unique_yaml
+from api.cli.parsing import add_command
+from api.cli.progress import LiveLines, ProgressBar, format_seconds
+from api.client import DEFAULT_URL, ConflictError, JobFailed
+from service.analysis.numbers import format_number  # plain Python: the package loads lazily
+from service.yamlfiles import RepeatedKey, load_unique_yaml
 
 API = "/api/v1"
 #: The most replays per experiment a retest may ask for (as the service checks).
@@ -36,69 +40,112 @@ EXPORT_SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet", ".jso
 MAX_EXPORT_GRIDS = 20
 #: Rows per JSON page an export asks for (the service's largest page).
 EXPORT_PAGE = 10_000
+#: Seconds between two looks at the service while following a grid.
+POLL_SECONDS = 2.0
+URL_HELP = f"the service (default: NURSERY_URL, else {DEFAULT_URL})"
 
 
 def register(subs: argparse._SubParsersAction) -> None:
-    serve = subs.add_parser("serve", help="start the service (REST API, dashboard, dispatcher)")
-    serve.add_argument("--host", help="listen address (default 127.0.0.1, NURSERY_HOST)")
-    serve.add_argument("--port", type=int, help="port (default 8000, NURSERY_PORT)")
+    serve = add_command(subs, "serve", "start the service (REST API, dashboard, dispatcher)",
+                        "Starts the service in this process: the REST API under /api/v1, "
+                        "the dashboard at /, and the dispatcher that runs queued experiments "
+                        "on Ray. Its settings come from NURSERY_* variables (docs/service.md).")
+    serve.add_argument("--host", help="listen address (default: NURSERY_HOST, else 127.0.0.1)")
+    serve.add_argument("--port", type=int, help="port (default: NURSERY_PORT, else 8000)")
     serve.set_defaults(handler=_serve)
 
-    def client_parser(name: str, help_text: str) -> argparse.ArgumentParser:
-        p = subs.add_parser(name, help=help_text)
-        p.add_argument("--url", help="the service (default NURSERY_URL or http://127.0.0.1:8000)")
+    def client_parser(name: str, summary: str, description: str) -> argparse.ArgumentParser:
+        p = add_command(subs, name, summary, description)
+        p.add_argument("--url", help=URL_HELP)
         return p
 
-    p = client_parser("submit", "submit a grid from a YAML or JSON file")
-    p.add_argument("file")
+    p = client_parser("submit", "submit a grid from a YAML or JSON file",
+                      "Queues a grid of experiments described by a YAML or JSON file "
+                      "(examples/*.yaml). A bodies entry may be a body file beside it "
+                      "(bodies/crab.yaml): it is registered under its stem first, or the body "
+                      "stored under that name is used when its YAML is the same.")
+    p.add_argument("file", help="the grid file (YAML or JSON)")
     p.add_argument("--wait", action="store_true",
                    help="follow its progress until it ends; then exit 1 if any experiment "
                         "failed, 3 if any was cancelled (and none failed), else 0")
     p.set_defaults(handler=_submit)
 
-    p = client_parser("status", "progress of every grid, or of one grid and its experiments")
-    p.add_argument("grid", nargs="?", type=int)
-    p.add_argument("--watch", action="store_true", help="redraw until the grid(s) end")
-    p.add_argument("--interval", type=float, default=2.0)
+    p = client_parser("status", "progress of every grid, or of one grid and its experiments",
+                      "The progress of every grid, or of one grid and each of its "
+                      "experiments: trials done, states, and the time left while work "
+                      "remains. --watch follows it: redrawn on a terminal, one timestamped "
+                      "line per change when piped.")
+    p.add_argument("grid", nargs="?", type=int, help="one grid's id (default: every grid)")
+    p.add_argument("--watch", action="store_true", help="follow it until the grid(s) end")
+    p.add_argument("--interval", type=float, default=POLL_SECONDS,
+                   help="seconds between looks with --watch")
     p.set_defaults(handler=_status)
 
-    p = client_parser("experiments", "list experiments")
-    p.add_argument("--grid", type=int)
-    p.add_argument("--state", choices=STATES)
-    p.add_argument("-f", "--format", choices=["table", "json", "csv"], default="table")
+    p = client_parser("grids", "list the grids with their progress",
+                      "Lists every grid (all pages), oldest first: its trials done, the "
+                      "states of its experiments and, while work remains, the time left.")
+    p.add_argument("-f", "--format", choices=["table", "json"], default="table",
+                   help="output format")
+    p.set_defaults(handler=_grids)
+
+    p = client_parser("experiments", "list experiments",
+                      "Lists experiments (all pages), of one grid or in one state.")
+    p.add_argument("--grid", type=int, help="only this grid's")
+    p.add_argument("--state", choices=STATES, help="only those in this state")
+    p.add_argument("-f", "--format", choices=["table", "json", "csv"], default="table",
+                   help="output format")
     p.set_defaults(handler=_experiments)
 
-    p = client_parser("trials", "the trials of one experiment")
-    p.add_argument("experiment", type=int)
-    p.add_argument("-f", "--format", choices=["table", "json", "csv"], default="table")
+    p = client_parser("trials", "the trials of one experiment",
+                      "The trials of one experiment: fitness, D_dir, D_dev, tracking error, "
+                      "best so far and MuJoCo's unstable-physics count.")
+    p.add_argument("experiment", type=int, help="the experiment's id")
+    p.add_argument("-f", "--format", choices=["table", "json", "csv"], default="table",
+                   help="output format (csv and json: every column, the parameters too)")
     p.set_defaults(handler=_trials)
 
-    p = client_parser("export", "every trial of one or more grids as one table, one row a trial")
-    p.add_argument("grids", nargs="+", type=int, metavar="GRID")
+    p = client_parser("export", "every trial of one or more grids as one table, one row a trial",
+                      "Writes every trial of one or more grids as one tidy table, one row a "
+                      "trial (CSV, Parquet or JSON), streamed to FILE.")
+    p.add_argument("grids", nargs="+", type=int, metavar="GRID",
+                   help=f"grid ids (at most {MAX_EXPORT_GRIDS})")
     p.add_argument("-o", "--out", required=True, metavar="FILE",
                    help="where to write it: FILE.csv, FILE.parquet or FILE.json")
     p.add_argument("-f", "--format", choices=["csv", "parquet", "json"],
                    help="the format (default: from FILE's suffix)")
     p.set_defaults(handler=_export)
 
-    for action in ("cancel", "resume"):
-        p = client_parser(action, f"{action} an experiment")
-        p.add_argument("experiment", type=int)
+    for action, text in (("cancel", "Cancels a queued or running experiment."),
+                         ("resume", "Queues a cancelled or failed experiment again, from its "
+                                    "last stored trial.")):
+        p = client_parser(action, f"{action} an experiment", text)
+        p.add_argument("experiment", type=int, help="the experiment's id")
         p.set_defaults(handler=_action, action=action)
-    p = client_parser("extend", "add trials to an experiment")
-    p.add_argument("experiment", type=int)
-    p.add_argument("trials", type=int)
+    p = client_parser("extend", "add trials to an experiment",
+                      "Adds trials to an experiment's budget; a finished one is queued again "
+                      "and goes on from its last trial.")
+    p.add_argument("experiment", type=int, help="the experiment's id")
+    p.add_argument("trials", type=int, help="trials to add (at least 1)")
     p.set_defaults(handler=_extend)
 
-    p = client_parser("curves", "learning curves of a grid (JSON)")
-    p.add_argument("grid", type=int)
-    p.add_argument("--kind", choices=["best", "raw"], default="best")
+    p = client_parser("curves", "learning curves of a grid (JSON)",
+                      "The learning curves of a grid, as JSON: per body and condition the "
+                      "mean over runs at each trial, with its band.")
+    p.add_argument("grid", type=int, help="the grid's id")
+    p.add_argument("--kind", choices=["best", "raw"], default="best",
+                   help="best so far, or each trial's own fitness")
     p.set_defaults(handler=_analysis, what="curves")
-    p = client_parser("stats", "the thesis' statistics of a grid (JSON)")
-    p.add_argument("grid", type=int)
+    p = client_parser("stats", "the thesis' statistics of a grid (JSON)",
+                      "The thesis' statistics of a grid's end values, as JSON: per body and "
+                      "condition, and the tests between conditions (Holm-corrected).")
+    p.add_argument("grid", type=int, help="the grid's id")
     p.set_defaults(handler=_analysis, what="stats")
-    p = client_parser("retest", "run (--sigma) or show (--at) the noise retest of a grid")
-    p.add_argument("grid", type=int)
+    p = client_parser("retest", "run (--sigma) or show (--at) the noise retest of a grid",
+                      "The noise retest of a grid: replays each experiment's best "
+                      "trial with sensor and actuator noise. --sigma starts one (a job on "
+                      "the service, followed with a progress line); without it the stored "
+                      "one is shown.")
+    p.add_argument("grid", type=int, help="the grid's id")
     p.add_argument("--sigma", type=float, help="start a retest with this noise (0..1)")
     p.add_argument("--repeats", type=int,
                    help=f"replays per experiment with --sigma (1-{MAX_REPEATS}, default 5)")
@@ -108,11 +155,15 @@ def register(subs: argparse._SubParsersAction) -> None:
     p.add_argument("--no-wait", action="store_true",
                    help="with --sigma: print the retest job's id (-f json: the job) and "
                         "exit, instead of following the job (GET /api/v1/jobs/ID)")
-    p.add_argument("-f", "--format", choices=["table", "json"], default="table")
+    p.add_argument("-f", "--format", choices=["table", "json"], default="table",
+                   help="output format")
     p.set_defaults(handler=_retest)
     p = client_parser("report", "the grid's report: settings, provenance, tables, figures "
-                                "(Markdown, or HTML with --html)")
-    p.add_argument("grid", type=int)
+                                "(Markdown, or HTML with --html)",
+                      "The grid's report: its settings and provenance, the statistics' "
+                      "tables and the figures, as Markdown (or HTML with --html), printed "
+                      "or written with --out.")
+    p.add_argument("grid", type=int, help="the grid's id")
     p.add_argument("--html", action="store_true",
                    help="HTML (one styled page) instead of Markdown")
     p.add_argument("--out", metavar="DIR|FILE",
@@ -160,12 +211,24 @@ def load_grid_file(path: str) -> dict[str, Any]:
 def _submit(args: argparse.Namespace) -> int:
     grid = load_grid_file(args.file)
     client = _client(args)
+    try:
+        grid, notes = upload_body_files(client, grid, Path(args.file).parent)
+    except FileNotFoundError as exc:
+        raise UsageError(f"{args.file}: {exc}") from None
+    except ConflictError as exc:  # a different body holds a body file's name: nothing sent
+        raise UsageError(f"{args.file}: {exc}") from None
+    except OSError as exc:
+        raise UsageError(f"{args.file}: cannot read a body file: {exc}") from None
+    for note in notes:
+        print(note)
     created = client.post(f"{API}/grids", grid)
     print(f"grid {created['id']}: {len(created['experiment_ids'])} experiments queued")
     for warning in created.get("warnings", []):
         print(f"warning: {warning}", file=sys.stderr)
     if args.wait:
-        return _ended(_watch(client, created["id"], interval=2.0)[0])
+        sys.stdout.flush()
+        return _ended(_watch(client, created["id"], interval=POLL_SECONDS,
+                             experiments=False)[0])
     return 0
 
 
@@ -190,12 +253,19 @@ def _bar(done: int, total: int, width: int = 24) -> str:
     return "#" * filled + "-" * (width - filled)
 
 
+def _active(g: dict[str, Any]) -> bool:
+    """Whether work remains: an experiment of the grid is queued or running."""
+    return bool(g["states"].get("queued") or g["states"].get("running"))
+
+
 def _grid_line(g: dict[str, Any], elapsed_rate: float | None = None) -> str:
+    """A grid in one line; its name whole (padded, never cut), and the time left from
+    ``elapsed_rate`` (trials a second) only while work remains."""
     states = ", ".join(f"{v} {k}" for k, v in g["states"].items() if v)
     left = ""
-    if elapsed_rate and g["trials_done"] < g["trials_total"]:
+    if elapsed_rate and _active(g) and g["trials_done"] < g["trials_total"]:
         left = f" left {format_seconds((g['trials_total'] - g['trials_done']) / elapsed_rate)}"
-    return (f"grid {g['id']:>4} {g['name'][:24]:24} [{_bar(g['trials_done'], g['trials_total'])}]"
+    return (f"grid {g['id']:>4} {g['name']:24} [{_bar(g['trials_done'], g['trials_total'])}]"
             f" {g['trials_done']}/{g['trials_total']} trials ({states}){left}")
 
 
@@ -226,32 +296,49 @@ def _print_status(client: Client, grid: int | None, rates: dict[int, float] | No
             print("no grids yet: nursery submit GRID.yaml")
         for g in grids:
             print(_grid_line(g, rates.get(g["id"]) or rate_since_created(g)))
-        return any(g["states"]["queued"] or g["states"]["running"] for g in grids)
+        return any(_active(g) for g in grids)
     g = client.get(f"{API}/grids/{grid}")
     print(_grid_line(g, rates.get(g["id"]) or rate_since_created(g)))
     for e in client.experiments(grid=grid):  # every page
         print(_experiment_line(e))
-    return bool(g["states"]["queued"] or g["states"]["running"])
+    return _active(g)
 
 
-def _watch(client: Client, grid: int | None, interval: float) -> list[dict[str, Any]]:
-    """Redraws the status until nothing is left to run; time left from the trial rate.
+def _watch(client: Client, grid: int | None, interval: float, *,
+           experiments: bool = True) -> list[dict[str, Any]]:
+    """Follows the grid(s) until nothing is left to run (:class:`LiveLines`: redrawn on
+    a terminal, else a timestamped line per change); the time left from the trial rate
+    seen while following. With ``experiments`` (and one grid) its experiments' lines too.
     Returns the grids as they ended."""
     first: dict[int, tuple[float, int]] = {}
+    view = LiveLines(sys.stdout)
+    try:
+        return _follow(client, grid, interval, view, first, experiments)
+    finally:
+        view.close()
+
+
+def _follow(client: Client, grid: int | None, interval: float, view: LiveLines,
+            first: dict[int, tuple[float, int]], experiments: bool) -> list[dict[str, Any]]:
     while True:
         grids = [client.grid(grid)] if grid is not None else client.grids()
         now = time.monotonic()
-        rates = {}
+        lines: list[tuple[object, str, str]] = []
         for g in grids:
             t0, n0 = first.setdefault(g["id"], (now, g["trials_done"]))
+            rate = None
             if now > t0 and g["trials_done"] > n0:
-                rates[g["id"]] = (g["trials_done"] - n0) / (now - t0)
-        if sys.stdout.isatty():
-            sys.stdout.write("\x1b[H\x1b[2J")
-        active = _print_status(client, grid, rates)
-        sys.stdout.flush()
-        if not active:
-            return [client.grid(grid)] if grid is not None else grids
+                rate = (g["trials_done"] - n0) / (now - t0)
+            lines.append((("grid", g["id"]), _grid_line(g), _grid_line(g, rate)))
+        if grid is not None and experiments:
+            for e in client.experiments(grid=grid):  # every page
+                line = _experiment_line(e)
+                lines.append((("experiment", e["id"]), line, line))
+        if not grids:
+            lines.append(("none", "no grids yet", "no grids yet: nursery submit GRID.yaml"))
+        view.show(lines)
+        if not any(_active(g) for g in grids):
+            return grids
         time.sleep(interval)
 
 
@@ -261,6 +348,14 @@ def _status(args: argparse.Namespace) -> int:
         _watch(client, args.grid, args.interval)
     else:
         _print_status(client, args.grid)
+    return 0
+
+
+def _grids(args: argparse.Namespace) -> int:
+    if args.format == "json":
+        print(json.dumps(_client(args).grids(), indent=2))
+    else:
+        _print_status(_client(args), None)
     return 0
 
 

@@ -20,6 +20,7 @@ from typing import Any
 
 from api.cli.client import Client, ClientSettings
 from api.cli.errors import CliError, UsageError
+from api.cli.parsing import add_command
 from api.cli.progress import ProgressBar
 from api.cli.remote import follow_job
 
@@ -30,23 +31,29 @@ FIGURES = ("curves", "end_values", "retest")
 
 
 def register(subs: argparse._SubParsersAction) -> None:
-    p = subs.add_parser("reproduce", help="run the thesis' grid, its noise retest and report")
-    p.add_argument("--bodies", nargs="+", default=THESIS_BODIES)
-    p.add_argument("--controllers", nargs="+", default=THESIS_CONTROLLERS)
-    p.add_argument("--learners", nargs="+", default=["bo"])
-    p.add_argument("--runs", type=int, default=10)
-    p.add_argument("--trials", type=int, default=300)
-    p.add_argument("--trial-seconds", type=float, default=60.0)
-    p.add_argument("--seed", type=int, default=0)
+    p = add_command(subs, "reproduce", "run the thesis' grid, its noise retest and report",
+                    "Runs the thesis' grid (6 bodies x 3 controllers x 10 runs x 300 trials "
+                    "of 60 s by default), its noise retest and its report, into --out. "
+                    "Without --url the service runs in this process (NURSERY_DB_URL, else "
+                    "nursery.db); run again with the same database, it resumes the grid.")
+    p.add_argument("--bodies", nargs="+", default=THESIS_BODIES, help="the bodies")
+    p.add_argument("--controllers", nargs="+", default=THESIS_CONTROLLERS,
+                   help="the controllers")
+    p.add_argument("--learners", nargs="+", default=["bo"], help="the learners")
+    p.add_argument("--runs", type=int, default=10, help="runs (seeds) per condition")
+    p.add_argument("--trials", type=int, default=300, help="trials per experiment")
+    p.add_argument("--trial-seconds", type=float, default=60.0,
+                   help="simulated seconds per trial")
+    p.add_argument("--seed", type=int, default=0, help="the grid's seed")
     p.add_argument("--servo", default="position",
-                   help="servo model: position (default) or revolve (the thesis' simulator)")
-    p.add_argument("--sigma", type=float, default=0.05, help="retest noise (default 0.05)")
+                   help="servo model: position or revolve (the thesis' simulator)")
+    p.add_argument("--sigma", type=float, default=0.05, help="retest noise, 0..1")
     p.add_argument("--repeats", type=int, default=5,
-                   help="noise streams per retested trial, 1-50 (default 5)")
+                   help="noise streams per retested trial, 1-50")
     p.add_argument("--retest-all", action="store_true",
                    help="retest all controllers, not only open loop and the better IMC")
     p.add_argument("--name", help="grid name (default: derived from the settings)")
-    p.add_argument("--out", default="reproduce", help="folder for the report (default ./reproduce)")
+    p.add_argument("--out", default="reproduce", help="folder for the report")
     p.add_argument("--url", help="use a running service instead of an embedded one")
     p.set_defaults(handler=_reproduce)
 
@@ -130,16 +137,20 @@ def _follow(client: Client, grid_id: int) -> dict[str, Any]:
     first = client.get(f"{API}/grids/{grid_id}")
     bar = ProgressBar(first["trials_total"])
     done0 = first["trials_done"]
-    while True:
-        g = client.get(f"{API}/grids/{grid_id}")
-        elapsed = time.monotonic() - start
-        # time left from this run's own rate (trials already done do not count)
-        rate_done = max(g["trials_done"] - done0, 0)
-        scaled = elapsed * (g["trials_done"] / rate_done) if rate_done else elapsed
-        bar.update(g["trials_done"], scaled, None, label=f"grid {grid_id}: ")
-        if not (g["states"]["queued"] or g["states"]["running"]):
-            return g
-        time.sleep(2.0)
+    try:
+        while True:
+            g = client.get(f"{API}/grids/{grid_id}")
+            elapsed = time.monotonic() - start
+            # time left from this run's own rate (trials already done do not count)
+            rate_done = max(g["trials_done"] - done0, 0)
+            scaled = elapsed * (g["trials_done"] / rate_done) if rate_done else elapsed
+            active = bool(g["states"]["queued"] or g["states"]["running"])
+            bar.update(g["trials_done"], scaled, None, label=f"grid {grid_id}: ", active=active)
+            if not active:
+                return g
+            time.sleep(2.0)
+    finally:
+        bar.close()
 
 
 def _reproduce(args: argparse.Namespace) -> int:

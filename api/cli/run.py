@@ -1,4 +1,8 @@
-"""``nursery run``: one experiment in this process (no service, no Ray)."""
+"""``nursery run``: one experiment in this process (no service, no Ray).
+
+The only verb (with ``bodies show`` and ``bodies render``) that imports the physics and
+the learners: when it runs, or when its choices are listed (``nursery run --help``).
+"""
 
 from __future__ import annotations
 
@@ -7,22 +11,36 @@ import json
 from pathlib import Path
 
 from api.cli.errors import UsageError
+from api.cli.parsing import LazyChoices, add_command
 from api.cli.progress import ProgressBar, format_seconds
-from service import catalog, local_run
+
+
+def _names(what: str):  # noqa: ANN202 - a loader for LazyChoices
+    def load() -> tuple[str, ...]:
+        from service import catalog
+
+        return getattr(catalog, f"{what}_names")()
+
+    return LazyChoices(load)
 
 
 def register(subs: argparse._SubParsersAction) -> None:
-    p = subs.add_parser("run", help="run one learning experiment here, without the service")
+    p = add_command(subs, "run", "run one learning experiment here, without the service",
+                    "Runs one learning experiment in this process (no service, no Ray, "
+                    "nothing stored): a progress line on stderr, then the best trial and "
+                    "where the time went; --out writes every trial as CSV.")
     p.add_argument("--body", required=True, help="builtin body name or body file")
-    p.add_argument("--controller", required=True, choices=catalog.controller_names())
-    p.add_argument("--learner", default="bo", choices=catalog.learner_names())
-    p.add_argument("--servo", default="position", choices=catalog.servo_names(),
-                   help="servo model (default position; revolve: the thesis' simulator)")
+    p.add_argument("--controller", required=True, choices=_names("controller"),
+                   metavar="NAME", help="the controller: %(choices)s")
+    p.add_argument("--learner", default="bo", choices=_names("learner"), metavar="NAME",
+                   help="the learner: %(choices)s")
+    p.add_argument("--servo", default="position", choices=_names("servo"), metavar="NAME",
+                   help="servo model: %(choices)s (revolve: the thesis' simulator)")
     p.add_argument("--servo-options", default="{}", help='JSON, e.g. \'{"p": 1.5}\'')
-    p.add_argument("--trials", type=int, default=300, help="trials (1-10000, default 300)")
+    p.add_argument("--trials", type=int, default=300, help="trials, 1-10000")
     p.add_argument("--seed", type=int, default=0, help="the experiment's seed (>= 0)")
     p.add_argument("--trial-seconds", type=float, default=60.0,
-                   help="simulated seconds per trial, a multiple of 0.125 (default 60)")
+                   help="simulated seconds per trial, a multiple of 0.125")
     p.add_argument("--learner-options", default="{}",
                    help='JSON, e.g. \'{"standardize": true}\'')
     p.add_argument("--controller-options", default="{}",
@@ -49,6 +67,8 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
     if out is not None and not out.parent.exists():
         raise UsageError(f"--out: folder {out.parent} does not exist")
+    from service import local_run
+
     try:
         spec = local_run.make_spec(
             body=body, body_yaml=body_yaml, controller=args.controller, learner=args.learner,
@@ -66,7 +86,10 @@ def _run(args: argparse.Namespace) -> int:
         best.append(max(best[-1], record.fitness) if best else record.fitness)
         bar.update(record.number, elapsed, best[-1])
 
-    summary = local_run.run_local(spec, on_trial)
+    try:
+        summary = local_run.run_local(spec, on_trial)
+    finally:
+        bar.close()
     top = summary.best
     wall = summary.wall_breakdown()
     print(f"{spec.body} {spec.controller} {spec.learner} seed {spec.seed}: {spec.trials} "
