@@ -110,16 +110,42 @@ class ServoParams:
                    velocity_gain=float(options.get("p", cls.velocity_gain)))
 
 
+THESIS_TIMESTEP = 0.005
+"""The thesis' physics step, s: 25 steps per 0.125 s control period."""
+FAST_TIMESTEP = 0.125 / 12
+"""The ``fast`` preset's step, s (about 0.0104): 12 steps per 0.125 s control period.
+0.01 itself does not divide the period (12.5 steps); 0.0125 (10 steps) changes gaits
+more (docs/performance.md, "Physics presets")."""
+PHYSICS_PRESETS: dict[str, dict[str, float]] = {
+    "thesis": {"timestep": THESIS_TIMESTEP},
+    "fast": {"timestep": FAST_TIMESTEP},
+}
+"""Named world settings an experiment picks (``physics``): what each overrides in
+:class:`PhysicsParams`. ``thesis`` is the default and gives the thesis' MJCF unchanged."""
+
+
 @dataclass(frozen=True)
 class PhysicsParams:
     """World settings: the thesis' flat plane, gravity, and the integrator."""
 
-    timestep: float = 0.005
+    timestep: float = THESIS_TIMESTEP
     gravity: float = -9.81
     floor_friction: float = 1.0
     servo: ServoParams = field(default_factory=ServoParams)
     fixed_base: bool = False
     """Weld the core to the world (for tests of a single servo)."""
+
+    @classmethod
+    def preset(cls, name: str, servo: ServoParams | None = None) -> PhysicsParams:
+        """The world of preset ``name`` (:data:`PHYSICS_PRESETS`) with ``servo``.
+
+        Raises:
+            ValueError: an unknown preset, naming the allowed ones.
+        """
+        if not isinstance(name, str) or name not in PHYSICS_PRESETS:
+            raise ValueError(
+                f"physics must be one of {tuple(PHYSICS_PRESETS)}, got {name!r}")
+        return cls(servo=servo or ServoParams(), **PHYSICS_PRESETS[name])
 
 
 def hinge_joint_name(i: int) -> str:

@@ -108,6 +108,7 @@ def experiment_spec(exp: Any) -> dict[str, Any]:
         "body_yaml": exp.body_yaml,
         "servo": exp.servo or "position",
         "servo_options": dict(exp.servo_options or {}),
+        "physics": getattr(exp, "physics", None) or "thesis",  # NULL: rows from before
     }
 
 

@@ -4,7 +4,8 @@ learners.
 A grid lists its variants as a mapping ``{name: overrides}`` (or a list of
 ``{name, ...overrides}``); each variant's overrides replace the grid's own settings for
 its experiments: ``controller_options``, ``learner_options`` and ``servo_options`` are
-merged key by key over the grid's, ``servo`` and ``target_direction`` replace it. The
+merged key by key over the grid's, ``servo``, ``physics`` (the preset, ``thesis`` or
+``fast``) and ``target_direction`` replace it. The
 body, seed, runs, trials and trial length stay the grid's: a variant changes the
 condition, never the sample, so run ``r`` of a body has the same seed in every variant
 and the comparison between variants stays paired.
@@ -26,6 +27,7 @@ VARIANT_KEYS = (
     "servo",
     "servo_options",
     "target_direction",
+    "physics",
 )
 #: Options merged key by key over the grid's; the other keys replace the grid's value.
 MERGED_KEYS = ("controller_options", "learner_options", "servo_options")

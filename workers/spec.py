@@ -50,6 +50,10 @@ class ExperimentSpec:
         servo: ``position`` (default) or ``revolve`` (the thesis' simulator's velocity
             servo); see :mod:`robots.mjcf`.
         servo_options: ``kp`` (position) or ``p`` (revolve), each in [0.01, 100].
+        physics: ``thesis`` (the default: the thesis' 0.005 s step) or ``fast`` (a
+            12-step control period, about 0.67x the physics time; see
+            :data:`robots.mjcf.PHYSICS_PRESETS`). The control period and the trial
+            length stay; only the steps per period change.
 
     Numbers are checked strictly: a bool is not a number here (``true`` is not 1) and
     neither is a non-finite value.
@@ -68,6 +72,7 @@ class ExperimentSpec:
     noise_sigma: float = 0.0
     servo: str = "position"
     servo_options: dict[str, Any] = field(default_factory=dict)
+    physics: str = "thesis"
 
     @property
     def control_steps(self) -> int:
@@ -112,20 +117,31 @@ class ExperimentSpec:
         except TypeError as exc:
             raise ValueError(f"learner_options: {exc}") from None
         self._validate_controller_options()
-        self.physics()
+        self.physics_params()
         return self
 
-    def physics(self) -> PhysicsParams:
-        """The world this experiment runs in (its servo model; the rest as the thesis').
+    def physics_params(self) -> PhysicsParams:
+        """The world this experiment runs in: its physics preset and its servo model.
 
         Raises:
-            ValueError: an unknown servo or a bad servo option.
+            ValueError: an unknown preset or servo, or a bad servo option.
         """
         if not isinstance(self.servo_options, dict):
             raise ValueError("servo_options must be a mapping")
         if not isinstance(self.servo, str):
             raise ValueError(f"servo must be a servo model name, got {self.servo!r}")
-        return PhysicsParams(servo=ServoParams.from_options(self.servo, self.servo_options))
+        servo = ServoParams.from_options(self.servo, self.servo_options)
+        params = PhysicsParams.preset(self.physics, servo)
+        steps = CONTROL_PERIOD / params.timestep
+        if abs(steps - round(steps)) > 1e-9:  # a preset table error, not the user's
+            raise ValueError(f"physics {self.physics!r}: timestep {params.timestep} does not "
+                             f"divide the control period {CONTROL_PERIOD}")
+        return params
+
+    @property
+    def steps_per_period(self) -> int:
+        """Physics steps per control period under this experiment's preset."""
+        return int(round(CONTROL_PERIOD / self.physics_params().timestep))
 
     def _validate_controller_options(self) -> None:
         opts = self.controller_options
