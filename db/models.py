@@ -142,6 +142,9 @@ class Experiment(Base):
     servo: Mapped[str | None] = mapped_column(String(40), nullable=True, default="position")
     servo_options: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True,
                                                                  default=dict)
+    #: The physics preset (``thesis`` | ``fast``, robots.mjcf.PHYSICS_PRESETS); NULL =
+    #: thesis (rows from before the preset; the migration adds the column as NULL).
+    physics: Mapped[str | None] = mapped_column(String(20), nullable=True, default="thesis")
 
     state: Mapped[str] = mapped_column(String(16), default=QUEUED)
     reason: Mapped[str | None] = mapped_column(Text, nullable=True)
