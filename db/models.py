@@ -260,3 +260,58 @@ class CustomBody(Base):
     hinge_count: Mapped[int | None] = mapped_column(Integer, nullable=True)
     mjcf_sha256: Mapped[str | None] = mapped_column(String(64), nullable=True)
     created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=utcnow)
+
+
+class Evolution(Base):
+    """An evolution run: generations of bodies, each newborn learning in its own
+    experiment before selection reads its fitness.
+
+    ``generation`` is the generation whose experiments run now; ``parents`` the ids of
+    the individuals selected when the previous generation ended (the pool ``plus``
+    selection keeps). A step that ends a generation changes both in one transaction.
+    """
+
+    __tablename__ = "evolutions"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    seed: Mapped[int] = mapped_column(Integer)
+    #: The spec as accepted (normalised: every default filled in).
+    spec: Mapped[dict[str, Any]] = mapped_column(JSON)
+    #: ``running`` | ``completed`` | ``cancelled``.
+    state: Mapped[str] = mapped_column(String(16), default="running")
+    generation: Mapped[int] = mapped_column(Integer, default=0)
+    parents: Mapped[list[Any]] = mapped_column(JSON, default=list)
+    created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=utcnow)
+    finished_at: Mapped[dt.datetime | None] = mapped_column(DateTime, nullable=True)
+
+
+class Individual(Base):
+    """One body of an evolution, fixed when its generation was drawn, and the
+    experiment in which it learns. ``fitness`` is set when its generation ends (NULL
+    with ``reason`` set: its experiment failed, which selection reads as -inf)."""
+
+    __tablename__ = "individuals"
+    __table_args__ = (
+        Index("ix_individuals_generation", "evolution_id", "generation", "position",
+              unique=True),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    evolution_id: Mapped[int] = mapped_column(ForeignKey("evolutions.id", ondelete="CASCADE"))
+    generation: Mapped[int] = mapped_column(Integer)
+    position: Mapped[int] = mapped_column(Integer)
+    body_yaml: Mapped[str] = mapped_column(Text)
+    mjcf_sha256: Mapped[str] = mapped_column(String(64))
+    module_count: Mapped[int] = mapped_column(Integer)
+    hinge_count: Mapped[int] = mapped_column(Integer)
+    parents: Mapped[list[Any]] = mapped_column(JSON, default=list)
+    operator: Mapped[str] = mapped_column(String(40))
+    detail: Mapped[str] = mapped_column(Text, default="")
+    experiment_id: Mapped[int | None] = mapped_column(
+        ForeignKey("experiments.id", ondelete="SET NULL"), nullable=True
+    )
+    fitness: Mapped[float | None] = mapped_column(Float, nullable=True)
+    #: Set when the generation ended: ``learned`` or ``failed``.
+    fate: Mapped[str | None] = mapped_column(String(16), nullable=True)
+    reason: Mapped[str | None] = mapped_column(Text, nullable=True)

@@ -7,6 +7,7 @@ import threading
 
 from db import Database
 from service.dispatcher import Dispatcher, Launcher
+from service.evolution import Stepper
 from service.lease import Lease, LeaseHeld
 from service.settings import Settings
 
@@ -38,6 +39,8 @@ class Nursery:
         )
         self._owns_ray = False
         self._lock = threading.RLock()
+        # ends generations and queues the next ones while this service dispatches
+        self._evolution = Stepper(self.db, settings.poll_seconds, on_move=self.wake)
 
     def acquire(self) -> None:
         """Takes the database's service lease (``start()`` does it too).
@@ -68,6 +71,7 @@ class Nursery:
                     launcher = RayLauncher(self.settings.ray_scheduling, settings=self.settings)
                 self.dispatcher = Dispatcher(self.settings, self.db, launcher)
                 resumed = self.dispatcher.start()
+                self._evolution.start()
             except BaseException:
                 self.dispatcher = None
                 self.lease.release()
@@ -78,6 +82,7 @@ class Nursery:
         """Stops the dispatcher and releases the lease; running experiments stay
         ``running`` and resume on the next start."""
         with self._lock:
+            self._evolution.stop()
             if self.dispatcher is not None:
                 self.dispatcher.stop()
                 self.dispatcher = None
