@@ -5,6 +5,12 @@ servo targets once and advances MuJoCo one control period with ``mj_step(..., ns
 (zero-order hold). ``reset`` puts the body back into the same settled state, bit for
 bit, so equal commands give equal trajectories.
 
+A control period allocates nothing: the views into ``mjData`` (``qpos``, ``qvel``,
+``ctrl``, ``act``, the core's position, the warning counters) are taken once, the
+command is clipped into a buffer, and the core's floor-plane position after each period
+goes into a preallocated trace from which :attr:`Simulation.path_length` is summed when
+it is read (the same sum, in the same order, as adding each segment as it happens).
+
 Unstable physics is counted, not hidden: MuJoCo flags a NaN, infinite or huge position,
 velocity or acceleration (and a NaN command), resets the state and goes on. After each
 control period the simulation adds those flags to :attr:`Simulation.unstable`, which a
@@ -71,6 +77,14 @@ def route_mujoco_warnings() -> None:
             mujoco.set_mju_user_warning(_log_mujoco_warning)
 
 
+def _slice_view(a: np.ndarray, idx) -> np.ndarray | None:
+    """``a[idx]`` as a view when ``idx`` is a run of consecutive indices, else None."""
+    idx = [int(i) for i in idx]
+    if not idx or idx != list(range(idx[0], idx[0] + len(idx))):
+        return None
+    return a[idx[0]:idx[0] + len(idx)]
+
+
 @dataclass(frozen=True)
 class TrialOutcome:
     """What a trial scores, and where it ended (m, m^2)."""
@@ -129,12 +143,11 @@ class Simulation:
         route_mujoco_warnings()
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(body, self.physics))
         self.data = mujoco.MjData(self.model)
-        self._warning_count = self.data.warning.number  # a view into mjData
-        self._bad = np.array([int(w) for w in UNSTABLE_WARNINGS])
         self.unstable = 0
         self.settle_unstable = 0
         k = body.hinge_count
         self.k = k
+        self._shape = (k,)
         joints = [self.model.joint(hinge_joint_name(i)) for i in range(k)]
         self._qpos_idx = np.array([j.qposadr[0] for j in joints])
         self._qvel_idx = np.array([j.dofadr[0] for j in joints])
@@ -143,7 +156,24 @@ class Simulation:
         self._velocity_servo = self.physics.servo.model == "revolve"
         self._settled: np.ndarray | None = None
         self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        self.last_command = np.zeros(k)
+        # Views into mjData, taken once (mjData's arrays never move).
+        d = self.data
+        self._qpos, self._qvel, self._ctrl, self._act = d.qpos, d.qvel, d.ctrl, d.act
+        self._hinge_qpos = _slice_view(d.qpos, self._qpos_idx)
+        self._hinge_qvel = _slice_view(d.qvel, self._qvel_idx)
+        self._core_xy = d.xpos[self._core, :2]
+        self._bad_counts = _slice_view(d.warning.number, [int(w) for w in UNSTABLE_WARNINGS])
+        self._bad_idx = np.array([int(w) for w in UNSTABLE_WARNINGS])
+        # Buffers of one control period.
+        self._applied = np.zeros(k)  # the command after noise and clipping
+        self._noise_buf = np.empty(k)
+        self._target = np.empty(k)
+        self._phi = np.empty(k)
+        # The core's (x, y) at reset and after each period since (grows if needed).
+        self._trace = np.empty((int(round(60.0 / control_period)) + 1, 2))
+        self._periods = 0
+        self._path_sum = 0.0
+        self._path_done = 0
         self.set_noise(noise_sigma, noise_seed)
         self.reset()
 
@@ -180,38 +210,50 @@ class Simulation:
         mujoco.mj_forward(self.model, self.data)
         self.start_position = self.core_position()
         self.start_heading = self.core_heading()
-        self._last_xy = self.start_position[:2].copy()
-        self.path_length = 0.0
-        self.last_command = np.zeros(self.k)
+        self._trace[0] = self._core_xy
+        self._periods = 0
+        self._path_sum = 0.0
+        self._path_done = 0
+        self._applied[:] = 0.0
         self.unstable = self.settle_unstable
 
     def step(self, command: np.ndarray) -> None:
         """Hold one normalised command (k,) in [-1, 1] for one control period."""
         u = np.asarray(command, dtype=np.float64)
-        if u.shape != (self.k,):
+        if u.shape != self._shape:
             raise ValueError(f"command must have shape ({self.k},), got {u.shape}")
+        applied = self._applied
         if self.noise_sigma > 0.0:
-            u = u + self._noise.normal(0.0, self.noise_sigma, self.k)
-        u = np.clip(u, -1.0, 1.0)
-        self.last_command = u
-        self._apply(u)
-        xy = self.data.xpos[self._core, :2]
-        self.path_length += math.hypot(xy[0] - self._last_xy[0], xy[1] - self._last_xy[1])
-        self._last_xy = xy.copy()
+            noise = self._noise_buf
+            # Generator.normal(0, sigma, k) is 0.0 + sigma * z from the same z stream.
+            self._noise.standard_normal(out=noise)
+            np.multiply(noise, self.noise_sigma, out=noise)
+            np.add(noise, 0.0, out=noise)
+            u = np.add(u, noise, out=noise)
+        # np.clip(u, -1, 1), value for value (NaN stays NaN), without its dispatch cost.
+        np.minimum(np.maximum(u, -1.0, out=applied), 1.0, out=applied)
+        self._apply(applied)
+        n = self._periods + 1
+        if n == len(self._trace):
+            self._trace = np.concatenate([self._trace, np.empty_like(self._trace)])
+        self._trace[n] = self._core_xy
+        self._periods = n
 
     def _apply(self, u: np.ndarray) -> None:
         """Write the servo targets for normalised command ``u`` and run one period."""
         self.write_targets(u)
         mujoco.mj_step(self.model, self.data, self.nstep)
-        self._count_warnings()
+        bad = self._bad_counts
+        if bad is None or any(bad.tolist()):
+            self._count_warnings()
 
     def _count_warnings(self) -> None:
         """Move MuJoCo's bad-physics warning counts into :attr:`unstable`."""
-        counts = self._warning_count
-        n = int(counts[self._bad].sum())
+        counts = self.data.warning.number
+        n = int(counts[self._bad_idx].sum())
         if n:
             self.unstable += n
-            counts[self._bad] = 0
+            counts[self._bad_idx] = 0
 
     def write_targets(self, u: np.ndarray) -> None:
         """Write the servo targets of normalised command ``u`` (no noise, no clipping).
@@ -221,19 +263,63 @@ class Simulation:
         for the whole period (the thesis' simulator updated its servos at 8 Hz); the
         integrating actuator's set point restarts at the angle now.
         """
-        target = u * self._range
-        if self._velocity_servo:
-            servo = self.physics.servo
-            phi = self.data.qpos[self._qpos_idx]
-            speed = servo.velocity_gain * (target - phi)
-            self.data.ctrl[:] = np.clip(speed, -servo.max_speed, servo.max_speed)
-            self.data.act[:] = np.clip(phi, -self._range, self._range)
+        if not self._velocity_servo:
+            np.multiply(u, self._range, out=self._ctrl)
+            return
+        servo = self.physics.servo
+        target = np.multiply(u, self._range, out=self._target)
+        phi = self._angles_into(self._phi)
+        speed = np.subtract(target, phi, out=target)
+        np.multiply(servo.velocity_gain, speed, out=speed)
+        np.minimum(np.maximum(speed, -servo.max_speed, out=self._ctrl), servo.max_speed,
+                   out=self._ctrl)
+        np.minimum(np.maximum(phi, -self._range, out=self._act), self._range, out=self._act)
+
+    def _angles_into(self, out: np.ndarray) -> np.ndarray:
+        """The hinge angles (k,), rad, copied into ``out``."""
+        if self._hinge_qpos is not None:
+            out[:] = self._hinge_qpos
         else:
-            self.data.ctrl[:] = target
+            np.take(self._qpos, self._qpos_idx, out=out, mode="clip")
+        return out
 
     @property
     def time(self) -> float:
         return float(self.data.time)
+
+    @property
+    def last_command(self) -> np.ndarray:
+        """The command applied in the last period (after noise and clipping), a copy;
+        zeros after :meth:`reset`."""
+        return self._applied.copy()
+
+    @property
+    def applied_command(self) -> np.ndarray:
+        """The buffer :attr:`last_command` is copied from (overwritten every period)."""
+        return self._applied
+
+    @property
+    def periods(self) -> int:
+        """Control periods since the last :meth:`reset`."""
+        return self._periods
+
+    @property
+    def path_length(self) -> float:
+        """Length of the core's path in the floor plane since :meth:`reset`, m.
+
+        The segments between the positions after consecutive periods, added one by one
+        in order (the trace is summed incrementally: reading it every period is cheap).
+        """
+        n = self._periods
+        if self._path_done < n:
+            xy = self._trace[self._path_done:n + 1]
+            total = self._path_sum
+            for dx, dy in zip(np.diff(xy[:, 0]).tolist(), np.diff(xy[:, 1]).tolist(),
+                              strict=True):
+                total += math.hypot(dx, dy)
+            self._path_sum = total
+            self._path_done = n
+        return self._path_sum
 
     # -- proprioception ----------------------------------------------------------------
     def joint_angles(self) -> np.ndarray:
@@ -243,6 +329,22 @@ class Simulation:
     def joint_velocities(self) -> np.ndarray:
         """Hinge angular velocities (k,), rad/s."""
         return self.data.qvel[self._qvel_idx].copy()
+
+    def read_hinges(self, angles: np.ndarray, velocities: np.ndarray,
+                    angle_unit: float = 1.0, speed_unit: float = 1.0) -> None:
+        """Write ``phi / angle_unit`` and ``phidot / speed_unit`` (each ``(k,)``) into
+        the given float64 arrays, allocating nothing."""
+        qp, qv = self._hinge_qpos, self._hinge_qvel
+        if qp is not None:
+            np.divide(qp, angle_unit, out=angles)
+        else:
+            np.take(self._qpos, self._qpos_idx, out=angles, mode="clip")
+            np.divide(angles, angle_unit, out=angles)
+        if qv is not None:
+            np.divide(qv, speed_unit, out=velocities)
+        else:
+            np.take(self._qvel, self._qvel_idx, out=velocities, mode="clip")
+            np.divide(velocities, speed_unit, out=velocities)
 
     def core_position(self) -> np.ndarray:
         """The core's centre (3,), m."""

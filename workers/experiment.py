@@ -78,7 +78,9 @@ class ExperimentContext:
         self.k = self.body.hinge_count
         self.pairs = list(self.body.neighbour_pairs)
         self.d = self.k + len(self.pairs)
-        self.sim = Simulation(self.body, control_period=CONTROL_PERIOD, physics=spec.physics())
+        physics = spec.physics_params()
+        self.sim = Simulation(self.body, control_period=CONTROL_PERIOD,
+                              timestep=physics.timestep, physics=physics)
         self.controller: Controller = make_controller(
             spec.controller, self.k, spec.controller_options,
             seeding.generator(spec.seed, "imc_init"),
@@ -88,6 +90,7 @@ class ExperimentContext:
         opts = spec.controller_options
         self.coupling = opts.get("coupling", "antisymmetric")
         self.integrator = opts.get("integrator", "heun")
+        self._trial_buffers: _TrialBuffers | None = None
 
     # -- checkpoints --------------------------------------------------------------------
     def meta(self, after_trial: int) -> dict[str, Any]:
@@ -140,6 +143,11 @@ class ExperimentContext:
     ) -> TrialResult:
         """Run one trial with the controller's current state (which then learns).
 
+        A control step allocates nothing of its own: the state ``y`` is one buffer the
+        simulation writes into (the controller must copy what it keeps of it), and the
+        commands and tracked angles go into preallocated ``(steps, k)`` arrays that are
+        reduced once after the trial, in the order a running sum would have used.
+
         Args:
             params: ``(d,)`` CPG parameters in [0, 1].
             noise_sigma: actuator noise std on the normalised command.
@@ -156,42 +164,54 @@ class ExperimentContext:
                          integrator=self.integrator)
         ref = cpg.reference(steps).normalised
         sim, ctrl = self.sim, self.controller
+        buf = self._buffers(steps)
+        y, angles, speeds = buf.y, buf.angles, buf.speeds
+        commands, tracked = buf.commands, buf.tracked
+        noisy = noise_sigma > 0.0
+        applied_log = buf.applied if noisy else None
+        applied = sim.applied_command
+        step, read = sim.step, sim.read_hinges
+        command, observe = ctrl.command, ctrl.observe
         clock = time.perf_counter
         t_phys = t_ctrl = 0.0
-        track = 0.0
-        sat = 0
-        nsum = nsq = 0.0
         t0 = clock()
         sim.set_noise(noise_sigma, noise_seed)
         sim.reset()
-        y = _state(sim)
+        read(angles, speeds, HINGE_RANGE, HINGE_MAX_SPEED)
         t1 = clock()
         t_phys += t1 - t0
         ctrl.reset_trial()
-        for t in range(steps):
-            r = ref[t + 1]
+        for t, r in enumerate(ref[1:steps + 1]):
             t0 = clock()
-            u = ctrl.command(y, r)
+            u = command(y, r)
             t1 = clock()
-            sim.step(u)
-            y = _state(sim)
+            step(u)
+            read(angles, speeds, HINGE_RANGE, HINGE_MAX_SPEED)
             t2 = clock()
             if on_step is not None:
                 on_step(sim)
-            ctrl.observe(y, r)
+            observe(y, r)
             t3 = clock()
             t_ctrl += (t1 - t0) + (t3 - t2)
             t_phys += t2 - t1
-            track += float(np.abs(y[:k] - r[:k]).sum())
-            sat += int(np.count_nonzero(np.abs(u) > 0.99))
-            if noise_sigma > 0.0:
-                diff = sim.last_command - u
-                nsum += float(diff.sum())
-                nsq += float(diff @ diff)
+            commands[t] = u
+            tracked[t] = angles
+            if applied_log is not None:
+                applied_log[t] = applied
         t0 = clock()
         outcome = sim.outcome(self.spec.target_direction)
         t_phys += clock() - t0
         n = steps * k
+        # As sum_t |y_t - r_t|.sum(): per step numpy's sum over k, then in step order.
+        diff = np.subtract(tracked, ref[1:steps + 1, :k], out=buf.scratch)
+        track = _running_sum(np.abs(diff, out=diff).sum(axis=1))
+        sat = int(np.count_nonzero(np.abs(commands, out=buf.scratch) > 0.99))
+        nsum = nsq = 0.0
+        if applied_log is not None:
+            diff = np.subtract(applied_log, commands, out=buf.scratch)
+            nsum = _running_sum(diff.sum(axis=1))
+            for row in diff:
+                nsq += float(row @ row)
         mean = nsum / n
         return TrialResult(
             outcome=outcome,
@@ -204,6 +224,35 @@ class ExperimentContext:
             noise_mean=mean,
             unstable=int(sim.unstable),
         )
+
+    def _buffers(self, steps: int) -> _TrialBuffers:
+        if self._trial_buffers is None or len(self._trial_buffers.commands) != steps:
+            self._trial_buffers = _TrialBuffers(steps, self.k)
+        return self._trial_buffers
+
+
+class _TrialBuffers:
+    """The arrays one trial's control loop writes into (one set per experiment).
+
+    ``y`` is the controller's normalised state ``[phi / (0.25 pi), phidot / 5.24]``;
+    ``angles`` and ``speeds`` are views of its halves.
+    """
+
+    def __init__(self, steps: int, k: int) -> None:
+        self.y = np.zeros(2 * k)
+        self.angles, self.speeds = self.y[:k], self.y[k:]
+        self.commands = np.zeros((steps, k))
+        self.tracked = np.zeros((steps, k))
+        self.applied = np.zeros((steps, k))
+        self.scratch = np.zeros((steps, k))
+
+
+def _running_sum(values: np.ndarray) -> float:
+    """``0.0 + v[0] + v[1] + ...`` left to right (what ``total += v`` in a loop gives)."""
+    total = 0.0
+    for v in values.tolist():
+        total += v
+    return total
 
 
 @contextlib.contextmanager
@@ -245,17 +294,10 @@ def describe(spec: ExperimentSpec) -> dict[str, Any]:
         "neighbour_pairs": [list(p) for p in body.neighbour_pairs],
         "cpg_parameters": body.weight_count,
         "servo": {"model": spec.servo, "options": dict(spec.servo_options)},
-        "mjcf_sha256": mjcf_hash(body, spec.physics()),
+        "mjcf_sha256": mjcf_hash(body, spec.physics_params()),
         "control_steps": spec.control_steps,
         "versions": versions,
     }
-
-
-def _state(sim: Simulation) -> np.ndarray:
-    """``(2k,)`` normalised ``[phi / (0.25 pi), phidot / 5.24]``."""
-    return np.concatenate(
-        [sim.joint_angles() / HINGE_RANGE, sim.joint_velocities() / HINGE_MAX_SPEED]
-    )
 
 
 def _history_arrays(history: Sequence[HistoryItem], d: int) -> tuple[list, list]:
