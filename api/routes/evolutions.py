@@ -9,17 +9,20 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Depends, Path, Query
+from fastapi import APIRouter, Depends, Path, Query, Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from api.deps import NurseryDep
 from api.query import UNKNOWN_QUERY_RESPONSE, known_query_only
 from api.schemas import MAX_ID, Offset, UtcDateTime
-from service import evolution
+from db import evolution_store
+from service import bodies, evolution, media
+from service.errors import NotFound, RenderUnavailable
 
 router = APIRouter(prefix="/evolutions", tags=["evolutions"])
 
 EvolutionId = Annotated[int, Path(ge=1, le=MAX_ID, description="the evolution's id")]
+IndividualId = Annotated[int, Path(ge=1, le=MAX_ID, description="the individual's id")]
 NOT_FOUND = {404: {"description": "No such evolution."}}
 STATE_CONFLICT = {409: {"description": "The evolution's state does not allow it."}}
 
@@ -160,6 +163,34 @@ def lineage(
 ) -> IndividualsPublic:
     data = evolution.lineage(nursery.db, evolution_id, individual)
     return IndividualsPublic(data=data, count=len(data))
+
+
+@router.get(
+    "/{evolution_id}/individuals/{individual_id}/picture",
+    response_class=Response,
+    summary="A picture of an individual's body (PNG)",
+    responses={200: {"content": {"image/png": {"schema": {"type": "string",
+                                                          "format": "binary"}}}},
+               404: {"description": "No such evolution or individual."},
+               503: {"description": "Cannot render on this server."}},
+)
+def individual_picture(evolution_id: EvolutionId, individual_id: IndividualId,
+                       nursery: NurseryDep) -> Response:
+    """The settled body of one individual, from its stored YAML (its body is not a
+    catalogue body, so /bodies/{name}/picture.png does not know it); cached."""
+    with nursery.db.session(write=False) as s:
+        if evolution_store.get_evolution(s, evolution_id) is None:
+            raise NotFound(f"no evolution {evolution_id}")
+        ind = evolution_store.get_individuals(s, evolution_id, [individual_id]).get(individual_id)
+        if ind is None:
+            raise NotFound(f"no individual {individual_id} in evolution {evolution_id}")
+        name, text = evolution.body_name(ind.generation, ind.position), ind.body_yaml
+    body = bodies.body_from(name, text)
+    try:
+        png = media.body_picture(nursery.settings.media_path(), body)
+    except Exception as exc:  # noqa: BLE001 - no GL, no EGL, a driver problem
+        raise RenderUnavailable(f"rendering failed: {type(exc).__name__}: {exc}") from None
+    return Response(png, media_type="image/png")
 
 
 @router.post("/{evolution_id}/cancel", response_model=EvolutionPublic,
