@@ -30,6 +30,12 @@ GridId = Annotated[int, Path(ge=1, le=MAX_ID, description="the grid's id")]
 ExperimentId = Annotated[int, Path(ge=1, le=MAX_ID, description="the experiment's id")]
 GridIdFilter = Annotated[int | None, Query(ge=1, le=MAX_ID, description="only this grid's")]
 Offset = Annotated[int, Query(ge=0, le=MAX_ID, description="the first row")]
+#: The orders of ``GET /experiments`` (``db.store.EXPERIMENT_SORTS``, ``-`` descending).
+ExperimentSort = Literal[
+    "id", "-id", "body", "-body", "controller", "-controller", "learner", "-learner",
+    "variant", "-variant", "run", "-run", "seed", "-seed", "state", "-state",
+    "trials_done", "-trials_done", "best_fitness", "-best_fitness",
+]
 
 
 def check_ids(ids: list[int], loc: tuple[str, ...], what: str = "grid") -> list[int]:
@@ -87,10 +93,15 @@ class GridCreate(BaseModel):
                     "P (target - angle), the thesis' simulator)")
     servo_options: dict[str, Any] = Field(
         default_factory=dict, description="position: {kp}; revolve: {p} (default 1.0)")
+    physics: Literal["thesis", "fast"] = Field(
+        default="thesis",
+        description="physics preset: thesis (0.005 s steps, the default) or fast (12 steps "
+                    "per 0.125 s control period, about 0.0104 s; fewer physics steps)")
     variants: dict[str, dict[str, Any] | None] | list[dict[str, Any]] | None = Field(
         default=None,
         description="named option sets compared as conditions: {name: {controller_options, "
-                    "learner_options, servo, servo_options, target_direction}}; options merge "
+                    "learner_options, servo, servo_options, target_direction, physics}}; "
+                    "options merge "
                     "over the grid's, seeds are shared (paired)")
 
 
@@ -123,6 +134,7 @@ class GridPublic(BaseModel):
     target_direction: float = 0.0
     servo: str = "position"
     servo_options: dict[str, Any] = Field(default_factory=dict)
+    physics: str = "thesis"
     variants: list[dict[str, Any]] = Field(default_factory=list)
     created_at: UtcDateTime
     experiments: int
@@ -159,6 +171,7 @@ class ExperimentPublic(BaseModel):
     controller_options: dict[str, Any]
     servo: str | None = "position"
     servo_options: dict[str, Any] | None = None
+    physics: str | None = "thesis"
     launches: int
     failures: int
     worker_node: str | None
@@ -200,12 +213,23 @@ class BodyCreate(BaseModel):
 
 
 class BodyPublic(BaseModel):
+    """A body's facts, the same for a builtin and a custom one (``bounding_box`` only
+    when one body is read: it takes a short simulation)."""
+
     model_config = ConfigDict(extra="allow")
 
     name: str
     builtin: bool
-    hinges: int | None = None
-    mjcf_sha256: str | None = None
+    description: str = Field("", description="what the body is, from its file")
+    modules: int = Field(description="modules, the core included")
+    hinges: int = Field(description="hinge modules: one actuated joint each")
+    neighbour_pair_count: int = Field(description="pairs of neighbouring hinges")
+    weight_count: int = Field(description="CPG parameters a learner tunes")
+    mass: float = Field(description="kg")
+    yaml: str = Field(description="the body file's text")
+    mjcf_sha256: str = Field(description="SHA-256 of the MJCF the body is simulated with")
+    parameter_names: list[str] = Field(default_factory=list,
+                                       description="the CPG parameters, in order")
 
 
 class BodiesPublic(BaseModel):
@@ -220,3 +244,74 @@ class Health(BaseModel):
     reason: str | None = None
     dispatcher: bool
     version: str
+
+
+# -- one trial and its replay -----------------------------------------------------------
+
+TrialNumber = Annotated[int, Path(ge=1, le=MAX_ID, description="the trial's number (1..)")]
+ReplayWait = Annotated[float, Query(ge=0, le=30, description=(
+    "seconds to wait for a replay that is not cached yet before answering 202 with its "
+    "progress"))]
+
+
+class TrialParameter(BaseModel):
+    name: str = Field(description="as the exports name it: w_osc[<hinge path>], "
+                                  "w_pair[<a>|<b>]")
+    value: float
+
+
+class TrialDetail(BaseModel):
+    """One trial as stored, its parameters by name."""
+
+    experiment_id: int
+    number: int
+    fitness: float | None
+    d_dir: float | None
+    d_dev: float | None
+    end_x: float | None
+    end_y: float | None
+    path_length: float | None
+    tracking_error: float | None
+    prediction_error: float | None
+    saturation: float | None
+    unstable: int | None = None
+    parameters: list[TrialParameter]
+    best: bool = Field(description="whether it is the experiment's best trial")
+    body: str
+    controller: str
+    target_direction: float = Field(description="rad, relative to the start heading")
+
+
+class TrialPath(BaseModel):
+    """A trial run again without noise: the core's path seen from above."""
+
+    number: int
+    control_period: float = Field(description="s between samples")
+    trial_seconds: float
+    t: list[float] = Field(description="s, the start and after each control period")
+    x: list[float] = Field(description="m")
+    y: list[float] = Field(description="m")
+    start: list[float] = Field(description="(x, y), m")
+    end: list[float] = Field(description="(x, y), m")
+    start_heading: float = Field(description="the core's heading at the start, rad")
+    target_direction: float = Field(description="rad, relative to the start heading")
+    target_angle: float = Field(description="the target direction as a world angle, rad")
+    fitness: float
+    d_dir: float = Field(description="m along the target direction")
+    d_dev: float = Field(description="m^2, the path's deviation from the target line")
+    path_length: float
+    tracking_error: float
+    unstable: int
+    rerun_trials: int = Field(description="trials run again first to rebuild the "
+                                          "controller's state before this one")
+
+
+class ReplayProgress(BaseModel):
+    """A replay being made in the background: ask again."""
+
+    state: Literal["queued", "running"]
+    phase: str
+    done: int = Field(description="control periods done")
+    total: int
+    fraction: float
+    seconds: float = Field(description="since it was asked for")

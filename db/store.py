@@ -58,9 +58,13 @@ def get_grid(session: Session, grid_id: int) -> Grid | None:
     return session.get(Grid, grid_id)
 
 
-def list_grids(session: Session, *, offset: int = 0, limit: int = 100) -> tuple[list[Grid], int]:
+def list_grids(
+    session: Session, *, offset: int = 0, limit: int = 100, newest_first: bool = False
+) -> tuple[list[Grid], int]:
+    """A page of the grids by id, oldest first (or newest first), and their count."""
     count = session.scalar(select(func.count()).select_from(Grid)) or 0
-    rows = session.scalars(select(Grid).order_by(Grid.id).offset(offset).limit(limit)).all()
+    order = Grid.id.desc() if newest_first else Grid.id
+    rows = session.scalars(select(Grid).order_by(order).offset(offset).limit(limit)).all()
     return list(rows), int(count)
 
 
@@ -100,15 +104,41 @@ def get_experiment(session: Session, experiment_id: int) -> Experiment | None:
     return session.get(Experiment, experiment_id)
 
 
+#: The columns ``list_experiments`` sorts by (``-name``: descending).
+EXPERIMENT_SORTS = (
+    "id", "body", "controller", "learner", "variant", "run", "seed", "state",
+    "trials_done", "best_fitness",
+)
+
+
+def _experiment_order(sort: str) -> list[Any]:
+    """ORDER BY of a sort name: the column (``-`` descending), NULLs last either way
+    (an experiment without a best fitness sorts after every one with it), then id."""
+    name = sort.removeprefix("-")
+    if name not in EXPERIMENT_SORTS:
+        raise ValueError(f"unknown sort {sort!r}; known: {', '.join(EXPERIMENT_SORTS)}")
+    col = getattr(Experiment, name)
+    desc = sort.startswith("-")
+    if name == "id":
+        return [col.desc() if desc else col]
+    return [col.is_(None), col.desc() if desc else col, Experiment.id]
+
+
 def list_experiments(
     session: Session,
     *,
     grid_id: int | None = None,
     state: str | None = None,
     variant: str | None = None,
+    body: str | None = None,
+    controller: str | None = None,
+    learner: str | None = None,
+    sort: str = "id",
     offset: int = 0,
     limit: int = 1000,
 ) -> tuple[list[Experiment], int]:
+    """A page of the experiments matching every filter given, in ``sort`` order (a name
+    of :data:`EXPERIMENT_SORTS`, ``-`` first for descending), and how many match."""
     cond = []
     if grid_id is not None:
         cond.append(Experiment.grid_id == grid_id)
@@ -116,10 +146,17 @@ def list_experiments(
         cond.append(Experiment.variant == variant)
     if state is not None:
         cond.append(Experiment.state == state)
+    if body is not None:
+        cond.append(Experiment.body == body)
+    if controller is not None:
+        cond.append(Experiment.controller == controller)
+    if learner is not None:
+        cond.append(Experiment.learner == learner)
     where = and_(True, *cond)
     count = session.scalar(select(func.count()).select_from(Experiment).where(where)) or 0
     rows = session.scalars(
-        select(Experiment).where(where).order_by(Experiment.id).offset(offset).limit(limit)
+        select(Experiment).where(where).order_by(*_experiment_order(sort))
+        .offset(offset).limit(limit)
     ).all()
     return list(rows), int(count)
 
@@ -739,6 +776,26 @@ def get_body(session: Session, name: str) -> CustomBody | None:
 
 def list_custom_bodies(session: Session) -> list[CustomBody]:
     return list(session.scalars(select(CustomBody).order_by(CustomBody.name)))
+
+
+def body_usage(session: Session, name: str) -> tuple[int, list[int]]:
+    """How many experiments run the body named ``name``, and their grids' ids (sorted):
+    what keeps a custom body from being deleted."""
+    rows = session.execute(
+        select(Experiment.grid_id, func.count()).where(Experiment.body == name)
+        .group_by(Experiment.grid_id).order_by(Experiment.grid_id)
+    ).all()
+    return sum(int(n) for _, n in rows), [int(g) for g, _ in rows]
+
+
+def delete_body(session: Session, name: str) -> bool:
+    """Removes a custom body; False when none has that name."""
+    body = session.get(CustomBody, name)
+    if body is None:
+        return False
+    session.delete(body)
+    session.flush()
+    return True
 
 
 # ------------------------------------------------------------------------- retests

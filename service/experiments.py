@@ -57,6 +57,7 @@ PUBLIC_FIELDS = (
     "controller_options",
     "servo",
     "servo_options",
+    "physics",
     "launches",
     "failures",
     "worker_node",
@@ -71,6 +72,7 @@ def public(exp: Experiment) -> dict[str, Any]:
     out = {k: getattr(exp, k) for k in PUBLIC_FIELDS}
     out["servo"] = exp.servo or "position"  # rows from before the servo was a factor
     out["servo_options"] = exp.servo_options or {}
+    out["physics"] = exp.physics or "thesis"  # rows from before the preset was a factor
     return out
 
 
@@ -97,14 +99,24 @@ def list_experiments(
     grid_id: int | None = None,
     state: str | None = None,
     variant: str | None = None,
+    body: str | None = None,
+    controller: str | None = None,
+    learner: str | None = None,
+    sort: str = "id",
     offset: int = 0,
     limit: int = 1000,
 ) -> tuple[list[dict[str, Any]], int]:
+    """A page of the experiments that match every filter given, in ``sort`` order (see
+    ``db.store.list_experiments``), and how many match."""
+    if sort.removeprefix("-") not in store.EXPERIMENT_SORTS:
+        raise InvalidInput(("query", "sort"), f"unknown sort {sort!r}; known: "
+                           f"{', '.join(store.EXPERIMENT_SORTS)} (- first: descending)")
     with db.session(write=False) as s:
         if grid_id is not None and store.get_grid(s, grid_id) is None:
             raise NotFound(f"no grid {grid_id}")
         rows, count = store.list_experiments(
-            s, grid_id=grid_id, state=state, variant=variant, offset=offset, limit=limit
+            s, grid_id=grid_id, state=state, variant=variant, body=body,
+            controller=controller, learner=learner, sort=sort, offset=offset, limit=limit,
         )
         return [public(e) for e in rows], count
 

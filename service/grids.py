@@ -44,6 +44,7 @@ SPEC_FIELDS = (
     "body_yaml",
     "servo_options",
     "servo",
+    "physics",
 )
 
 
@@ -106,6 +107,7 @@ def create_grid(
     servo: str = "position",
     servo_options: dict[str, Any] | None = None,
     variants: Any = None,
+    physics: str = "thesis",
 ) -> tuple[int, list[int]]:
     """Validates a grid and queues its experiments, all in one transaction.
 
@@ -172,6 +174,7 @@ def create_grid(
             "target_direction": float(target_direction),
             "servo": servo,
             "servo_options": servo_options,
+            "physics": physics,
         }
         conditions: list[Variant | None] = list(parsed) or [None]
         for b, c, lrn, variant in itertools.product(bodies, controllers, learners, conditions):
@@ -187,12 +190,12 @@ def create_grid(
                 **settings_v,
             }
             try:
-                physics = ExperimentSpec(**spec).validate().physics()
+                world = ExperimentSpec(**spec).validate().physics_params()
             except (ValueError, TypeError) as exc:
                 raise _variant_error(_spec_error(ValueError(str(exc))), variant) from None
-            key = (b, repr(physics))
+            key = (b, repr(world))
             if key not in hashes:
-                hashes[key] = mjcf_hash(resolved[b].body, physics)
+                hashes[key] = mjcf_hash(resolved[b].body, world)
             for run in range(int(runs)):
                 es = derive_seed(seed, b, run)
                 rows.append(
@@ -211,6 +214,7 @@ def create_grid(
                         "controller_options": spec["controller_options"],
                         "servo": spec["servo"],
                         "servo_options": spec["servo_options"],
+                        "physics": spec["physics"],
                         "provenance": experiment_provenance(seed=es, mjcf_sha256=hashes[key]),
                     }
                 )
@@ -226,6 +230,7 @@ def create_grid(
             "target_direction": float(target_direction),
             "servo": servo,
             "servo_options": servo_options,
+            "physics": physics,
         }
         if parsed:
             grid_spec["variants"] = [v.to_dict() for v in parsed]
@@ -292,9 +297,16 @@ def _public(s: Any, grid: Any, *, with_ids: bool) -> dict[str, Any]:
     return d
 
 
-def list_grids(db: Database, *, offset: int = 0, limit: int = 100) -> tuple[list[dict], int]:
+def list_grids(
+    db: Database, *, offset: int = 0, limit: int = 100, order: str = "newest"
+) -> tuple[list[dict], int]:
+    """A page of the grids, ``order`` ``"newest"`` or ``"oldest"`` first, and the count."""
+    if order not in ("newest", "oldest"):
+        raise InvalidInput(("query", "order"), f"order must be newest or oldest, not {order!r}")
     with db.session(write=False) as s:
-        grids, count = store.list_grids(s, offset=offset, limit=limit)
+        grids, count = store.list_grids(
+            s, offset=offset, limit=limit, newest_first=order == "newest"
+        )
         return [_public(s, g, with_ids=False) for g in grids], count
 
 

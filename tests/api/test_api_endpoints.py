@@ -159,7 +159,7 @@ def test_create_grid_malformed_json(served, grid):
 
 def test_list_grids(served, grid):
     _, c = served
-    r = c.get("/api/v1/grids")
+    r = c.get("/api/v1/grids", params={"order": "oldest"})
     assert r.status_code == 200
     assert r.json()["count"] >= 1 and r.json()["data"][0]["id"] == grid["id"]
     assert c.get("/api/v1/grids?limit=0").status_code == 422
@@ -263,8 +263,9 @@ def test_post_body_then_use_it(served):
     assert c.get("/api/v1/bodies/tiny").json()["yaml"] == TINY
     r = c.post("/api/v1/grids", json={**GRID, "bodies": ["tiny"], "runs": 1})
     assert r.status_code == 201
-    # taken name, invalid body, malformed request: 422 and nothing stored
-    assert c.post("/api/v1/bodies", json={"name": "tiny", "yaml": TINY}).status_code == 422
+    # a taken name is a conflict (409); an invalid body or a malformed request is 422;
+    # nothing is stored either way
+    assert c.post("/api/v1/bodies", json={"name": "tiny", "yaml": TINY}).status_code == 409
     bad = "core:\n  left:\n    type: hinge\n    front:\n      type: wheel\n"
     r = c.post("/api/v1/bodies", json={"name": "bad", "yaml": bad})
     assert r.status_code == 422 and "core.left.front" in r.json()["detail"][0]["msg"]
@@ -545,7 +546,10 @@ def test_token_required_except_health(tmp_path):
         assert r.status_code == 401  # checked before the body is parsed
         ok = c.get("/api/v1/grids", headers={"Authorization": "Bearer s3cret"})
         assert ok.status_code == 200
-        assert c.get("/docs").status_code == 401
+        # the docs page is static (it sends the dashboard's token); the schema is not
+        assert c.get("/docs").status_code == 200
+        assert c.get("/openapi.json").status_code == 401
+        assert c.get("/openapi.json", headers={"Authorization": "Bearer s3cret"}).status_code == 200
     n.close()
 
 

@@ -6,7 +6,7 @@ import pytest
 
 from db import store
 from service import catalog, grids
-from service.errors import InvalidInput, NotFound
+from service.errors import Conflict, InvalidInput, NotFound
 from service.nursery import Nursery
 from tests.service.support import FakeLauncher, settings_for
 
@@ -111,7 +111,11 @@ def test_invalid_custom_body_names_module_and_writes_nothing(nursery):
 
 
 def test_body_names_taken_or_malformed(nursery):
-    for name in ("spider", "has space", ""):
+    # a builtin's name is taken (a conflict); a malformed name is bad input
+    with pytest.raises(Conflict, match="builtin body is named 'spider'"):
+        with nursery.db.session() as s:
+            catalog.add_body(s, "spider", SNAKE3)
+    for name in ("has space", ""):
         with pytest.raises(InvalidInput):
             with nursery.db.session() as s:
                 catalog.add_body(s, name, SNAKE3)
