@@ -11,6 +11,13 @@ It never opens the database; the dispatcher consumes the stream and commits. Ray
 task retries are off (``max_retries=0``): the dispatcher relaunches a dead task itself,
 from the last committed trial, so no trial is recomputed or stored twice.
 
+A :class:`RayLauncher` warms the cluster when it is made (at service start) and after
+:meth:`RayLauncher.recover`: one :func:`warm_up_worker` task per live node imports the
+worker stack (:data:`WARM_MODULES`: torch, BoTorch, MuJoCo, the controllers and the
+experiment loop), so the first experiment on a node does not pay those imports; Ray
+hands the next task to the idle worker that ran it. The warm-up never blocks or stops
+the start: its results, or why it failed, are logged (:class:`WarmUp`).
+
 :class:`RayLauncher` also tells the dispatcher when the cluster itself is lost (the
 local raylet or GCS died, the cluster does not answer, see :meth:`RayLauncher.health`)
 and restarts the local cluster or reconnects to ``RAY_ADDRESS``
@@ -149,6 +156,121 @@ def experiment_stream(
         yield d
 
 
+WARM_MODULES = (
+    "numpy",
+    "torch",
+    "gpytorch",
+    "botorch",
+    "mujoco",
+    "robots.sim",
+    "workers.controllers.imc",
+    "workers.controllers.imc_torch",
+    "workers.learners",
+    "workers.experiment",
+)
+"""What a warm-up task imports: everything an experiment task imports before its first
+trial (torch, BoTorch and MuJoCo take seconds each on a cold worker)."""
+WARM_UP_TIMEOUT_S = 300.0
+"""How long :class:`WarmUp` waits for the warm-up tasks before it logs them as late."""
+
+
+@ray.remote(num_cpus=1, max_retries=0)
+def warm_up_worker(modules: Sequence[str]) -> dict[str, Any]:
+    """Imports ``modules`` in this worker process; returns where it ran, the time, and
+    which of them the process now holds."""
+    import importlib
+    import sys
+
+    t0 = time.perf_counter()
+    import torch
+
+    torch.set_num_threads(1)
+    for name in modules:
+        importlib.import_module(name)
+    return {"node": ray.get_runtime_context().get_node_id(), "pid": os.getpid(),
+            "seconds": time.perf_counter() - t0,
+            "modules": [m for m in modules if m in sys.modules]}
+
+
+class WarmUp:
+    """The warm-up of one cluster: one :func:`warm_up_worker` task per live node.
+
+    Starting it launches the tasks and returns at once; a daemon thread waits for them
+    and logs each node's result, or the failure (a warm-up that fails leaves the service
+    as it is: the first experiment on that node imports the stack itself).
+
+    Args:
+        modules: what each task imports (:data:`WARM_MODULES` when None).
+        timeout: seconds to wait for all tasks.
+    """
+
+    def __init__(self, modules: Sequence[str] | None = None,
+                 timeout: float = WARM_UP_TIMEOUT_S) -> None:
+        self.modules = tuple(WARM_MODULES if modules is None else modules)
+        self.timeout = timeout
+        self.results: list[dict[str, Any]] = []
+        self.errors: list[str] = []
+        self.nodes: list[str] = []
+        self._done = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> WarmUp:
+        """Launches the tasks (one per live node with CPUs) and the thread that waits."""
+        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+        refs = []
+        try:
+            self.nodes = [n["NodeID"] for n in ray.nodes()
+                          if n.get("Alive") and n.get("Resources", {}).get("CPU", 0) >= 1]
+            for node in self.nodes:
+                where = NodeAffinitySchedulingStrategy(node, soft=False)
+                refs.append(warm_up_worker.options(scheduling_strategy=where)
+                            .remote(list(self.modules)))
+        except Exception as exc:  # noqa: BLE001 - a warm-up must never stop the start
+            self._fail(f"launching the warm-up: {describe_error(exc)}")
+        if not refs:
+            self._done.set()
+            return self
+        self._thread = threading.Thread(target=self._collect, args=(refs,),
+                                        name="nursery-warm-up", daemon=True)
+        self._thread.start()
+        return self
+
+    def _collect(self, refs: list[Any]) -> None:
+        deadline = time.monotonic() + self.timeout
+        try:
+            for node, ref in zip(self.nodes, refs, strict=True):
+                try:
+                    res = ray.get(ref, timeout=max(0.0, deadline - time.monotonic()))
+                except Exception as exc:  # noqa: BLE001 - logged, the service goes on
+                    self._fail(f"node {node[:12]}: {describe_error(exc)[:500]}")
+                    if isinstance(exc, ray.exceptions.GetTimeoutError):
+                        _cancel(ref)
+                    continue
+                self.results.append(res)
+                log.info("warm-up: node %s, worker pid %s imported the worker stack "
+                         "in %.1f s", node[:12], res["pid"], res["seconds"])
+        finally:
+            self._done.set()
+
+    def _fail(self, reason: str) -> None:
+        self.errors.append(reason)
+        log.warning("warm-up failed (experiments import the worker stack themselves): %s",
+                    reason)
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Blocks until every task has answered or failed; whether that happened."""
+        return self._done.wait(timeout)
+
+
+def _cancel(ref: Any) -> None:
+    """Stops a late warm-up task (its worker would otherwise hold a CPU)."""
+    try:
+        ray.cancel(ref, force=True)
+    except Exception as exc:  # noqa: BLE001 - finished or gone meanwhile
+        log.debug("cancel warm-up: %s", exc)
+
+
 #: Ray processes of a local cluster without which no task runs.
 _VITAL_PROCESSES = ("raylet", "gcs_server")
 #: How long the cluster probe (``ray.nodes()``) may take before the cluster counts as lost.
@@ -197,11 +319,24 @@ class RayLauncher:
             by default).
     """
 
-    def __init__(self, scheduling: str = "SPREAD", settings: Settings | None = None) -> None:
+    def __init__(self, scheduling: str = "SPREAD", settings: Settings | None = None,
+                 warm: bool = True) -> None:
         self.scheduling = scheduling
         self.settings = settings or Settings()
         self._probe: threading.Thread | None = None
         self._probe_result: str | None = None
+        self.warm = warm
+        self.warm_up: WarmUp | None = None
+        self._warm_cluster()
+
+    def _warm_cluster(self) -> None:
+        """Starts a :class:`WarmUp` of the connected cluster (``warm``; never raises)."""
+        if not self.warm or not ray.is_initialized():
+            return
+        try:
+            self.warm_up = WarmUp().start()
+        except Exception as exc:  # noqa: BLE001 - a warm-up must never stop the start
+            log.warning("warm-up not started: %s", describe_error(exc))
 
     def launch(
         self,
@@ -274,6 +409,7 @@ class RayLauncher:
         except Exception as exc:  # noqa: BLE001 - whatever is left of it
             log.warning("ray.shutdown: %s", exc)
         init_ray(self.settings)
+        self._warm_cluster()
 
 
 class RayStream:
