@@ -218,28 +218,28 @@ class WarmUp:
         """Launches the tasks (one per live node with CPUs) and the thread that waits."""
         from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
-        refs = []
+        launched: list[tuple[str, Any]] = []
         try:
             self.nodes = [n["NodeID"] for n in ray.nodes()
                           if n.get("Alive") and n.get("Resources", {}).get("CPU", 0) >= 1]
             for node in self.nodes:
                 where = NodeAffinitySchedulingStrategy(node, soft=False)
-                refs.append(warm_up_worker.options(scheduling_strategy=where)
-                            .remote(list(self.modules)))
+                launched.append((node, warm_up_worker.options(scheduling_strategy=where)
+                                 .remote(list(self.modules))))
         except Exception as exc:  # noqa: BLE001 - a warm-up must never stop the start
             self._fail(f"launching the warm-up: {describe_error(exc)}")
-        if not refs:
+        if not launched:
             self._done.set()
             return self
-        self._thread = threading.Thread(target=self._collect, args=(refs,),
+        self._thread = threading.Thread(target=self._collect, args=(launched,),
                                         name="nursery-warm-up", daemon=True)
         self._thread.start()
         return self
 
-    def _collect(self, refs: list[Any]) -> None:
+    def _collect(self, launched: list[tuple[str, Any]]) -> None:
         deadline = time.monotonic() + self.timeout
         try:
-            for node, ref in zip(self.nodes, refs, strict=True):
+            for node, ref in launched:
                 try:
                     res = ray.get(ref, timeout=max(0.0, deadline - time.monotonic()))
                 except Exception as exc:  # noqa: BLE001 - logged, the service goes on
