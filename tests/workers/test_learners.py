@@ -136,3 +136,77 @@ def test_bad_options_name_the_field():
         BOOptions.from_dict({"standardize": "yes"})
     with pytest.raises(ValueError, match="learner"):
         make_learner("cmaes", 3, 0, {})
+
+
+def _fitness_problem(n: int, d: int = 18, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(size=(n, d))
+    return x, 5.0 * np.sin(3 * x).sum(1) + rng.normal(0, 0.5, n)
+
+
+def _query_points(x: np.ndarray, seed: int) -> torch.Tensor:
+    """Uniform points, observed points and points 0.01 away from observed ones."""
+    rng = np.random.default_rng(seed)
+    near = np.clip(x[10:20] + 0.01 * rng.standard_normal((10, x.shape[1])), 0.0, 1.0)
+    return torch.from_numpy(np.concatenate([rng.uniform(size=(300, x.shape[1])), x[:10], near]))
+
+
+@pytest.mark.parametrize("standardize", [False, True])
+@pytest.mark.parametrize("n", [50, 150, 300])
+def test_posterior_and_ucb_equal_botorch_to_1e_9(n, standardize):
+    # The search's own arithmetic is the BO model's posterior, not an approximation.
+    x, y = _fitness_problem(n, seed=n)
+    learner = BOLearner(18, 0, BOOptions(standardize=standardize))
+    model = build_gp(torch.from_numpy(x), torch.from_numpy(learner.targets(y)), learner.options)
+    ucb = CholeskyUCB(model, learner.options.beta)
+    c = _query_points(x, n)
+    with torch.no_grad():
+        post = model.posterior(c.unsqueeze(1))
+        theirs = UpperConfidenceBound(model, beta=learner.options.beta)(c.unsqueeze(1))
+    mean, var = ucb.posterior(c)
+    torch.testing.assert_close(mean, post.mean.reshape(-1), rtol=1e-9, atol=0.0)
+    torch.testing.assert_close(var, post.variance.reshape(-1), rtol=1e-9, atol=0.0)
+    torch.testing.assert_close(ucb.batch(c), theirs, rtol=1e-9, atol=0.0)  # the sweep
+    value, _ = ucb.value_and_grad(c.numpy())  # the refinement
+    torch.testing.assert_close(torch.from_numpy(value), theirs, rtol=1e-9, atol=0.0)
+
+
+@pytest.mark.parametrize("n", [50, 300])
+def test_ucb_gradient_equals_autograd_through_botorch(n):
+    x, y = _fitness_problem(n, seed=n + 1)
+    model = build_gp(torch.from_numpy(x), torch.from_numpy(y), BOOptions())
+    ucb = CholeskyUCB(model, 9.0)
+    rng = np.random.default_rng(n)
+    near = np.clip(x[:8] + 0.01 * rng.standard_normal((8, 18)), 0.0, 1.0)
+    c = torch.from_numpy(np.concatenate([rng.uniform(size=(8, 18)), near])).requires_grad_(True)
+    acq = UpperConfidenceBound(model, beta=9.0)
+    (theirs,) = torch.autograd.grad(acq(c.unsqueeze(1)).sum(), c)
+    _, ours = ucb.value_and_grad(c.detach().numpy())
+    np.testing.assert_allclose(ours, theirs.numpy(), rtol=1e-7, atol=1e-9 * np.abs(ours).max())
+
+
+def test_refinement_raises_the_ucb_and_stays_in_the_box():
+    from workers.learners.bo import refine
+
+    x, y = _fitness_problem(150, seed=5)
+    model = build_gp(torch.from_numpy(x), torch.from_numpy(y), BOOptions())
+    ucb = CholeskyUCB(model, 9.0)
+    starts = np.clip(x[np.argsort(-y)[:8]] + 0.05, 0.0, 1.0)
+    z, v = refine(ucb, starts, 20)
+    before = ucb.batch(torch.from_numpy(starts)).numpy()
+    assert np.all(v >= before) and v.max() > before.max()
+    assert np.all((z >= 0.0) & (z <= 1.0))
+    np.testing.assert_allclose(v, ucb.batch(torch.from_numpy(z)).numpy(), rtol=1e-9)
+
+
+def test_bo_proposal_is_a_pure_function_of_the_history():
+    # What bit-exact resume relies on: the same (seed, number, X, Y) give the same bits,
+    # whatever the learner proposed before.
+    x, y = _fitness_problem(300, seed=7)
+    fresh = BOLearner(18, 4).propose(301, x, y)
+    used = BOLearner(18, 4)
+    used.propose(201, x[:200], y[:200])
+    used.propose(302, x, y)
+    assert used.propose(301, x, y).tobytes() == fresh.tobytes()
+    assert BOLearner(18, 4).propose(301, x.copy(), y.copy()).tobytes() == fresh.tobytes()
+    assert BOLearner(18, 4).propose(302, x, y).tobytes() != fresh.tobytes()
