@@ -122,7 +122,7 @@ def test_a_normal_trial_records_zero_unstable(tmp_path, monkeypatch) -> None:
 def test_an_unstable_trial_is_recorded_with_its_fitness(tmp_path, monkeypatch) -> None:
     """Physics no option can reach (the servo's torque unlimited), forced to blow up."""
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(ExperimentSpec, "physics", lambda self: UNSTABLE)
+    monkeypatch.setattr(ExperimentSpec, "physics_params", lambda self: UNSTABLE)
     s = spec(controller="open_loop", learner="random")
     recs = list(run_experiment(s))
     assert all(r.unstable >= s.control_steps for r in recs)
