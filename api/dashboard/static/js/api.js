@@ -4,11 +4,17 @@ export const API = "/api/v1";
 const TOKEN_KEY = "nursery.token";
 
 export class ApiError extends Error {
-  constructor(status, detail, url) {
+  constructor(status, detail, url, code = null) {
     super(`${status} ${typeof detail === "string" ? detail : "request failed"} (${url})`);
     this.status = status;
     this.detail = detail;
     this.url = url;
+    this.code = code;
+  }
+
+  /** A 422's problems: [{loc, msg, type}] (empty for any other error). */
+  get problems() {
+    return this.status === 422 && Array.isArray(this.detail) ? this.detail : [];
   }
 }
 
@@ -43,7 +49,10 @@ function markLive(ok) {
   window.dispatchEvent(new CustomEvent("nursery:live", { detail: { ok, at: new Date() } }));
 }
 
-/** fetch with the token; resolves to the Response, rejects with ApiError if not ok. */
+/** fetch with the token (every method: GET, and the POSTs of the actions); resolves to
+ * the Response, rejects with ApiError if not ok. A 404 is announced
+ * (nursery:notfound, {url, detail}), so that the router can tell a page whose subject
+ * does not exist. */
 export async function send(url, { method = "GET", body } = {}) {
   const opts = { method, headers: authHeaders() };
   if (body !== undefined) {
@@ -61,12 +70,16 @@ export async function send(url, { method = "GET", body } = {}) {
   if (resp.status === 401) window.dispatchEvent(new CustomEvent("nursery:unauthorized"));
   if (!resp.ok) {
     let detail = resp.statusText;
+    let code = null;
     try {
-      detail = (await resp.json()).detail ?? detail;
+      const payload = await resp.json();
+      detail = payload.detail ?? detail;
+      code = payload.code ?? null;
     } catch {
       // not JSON
     }
-    throw new ApiError(resp.status, detail, url);
+    if (resp.status === 404) window.dispatchEvent(new CustomEvent("nursery:notfound", { detail: { url, detail } }));
+    throw new ApiError(resp.status, detail, url, code);
   }
   return resp;
 }
@@ -75,6 +88,12 @@ export async function send(url, { method = "GET", body } = {}) {
 export async function api(path, opts) {
   const resp = await send(API + path, opts);
   return resp.json();
+}
+
+/** POST `body` (JSON; none for the bodiless actions) to an /api/v1 path, with the token;
+ * the parsed answer. */
+export async function post(path, body) {
+  return api(path, { method: "POST", body });
 }
 
 /** An /api/v1 path as a Blob (pictures, CSV). */

@@ -1,5 +1,7 @@
 // Small DOM helpers and number formats shared by the views.
 
+import { interactive } from "./tables/interactive.js";
+
 /** h("a", {href: "#/"}, "text", child, ...): an element; null/false children are skipped. */
 export function h(tag, attrs = {}, ...children) {
   const el = document.createElement(tag);
@@ -42,14 +44,18 @@ export function section(title, id) {
   return { el, body };
 }
 
-/** A table from a header and rows of cells (strings, numbers, nodes). */
-export function table(header, rows, attrs = {}) {
-  return h(
+/** A table from a header and rows of cells (strings, numbers, nodes), in a frame that
+ * scrolls sideways where the table is wider than the page; a click on a header sorts
+ * by that column, and a table of more than 5 rows gets a filter box (`options`: see
+ * tables/interactive.js; `filter: true` for a box whatever the size). */
+export function table(header, rows, attrs = {}, options = {}) {
+  const el = h(
     "table",
     { class: "grid-table", ...attrs },
     h("thead", {}, h("tr", {}, header.map((c) => h("th", { scope: "col" }, c)))),
     h("tbody", {}, rows.map((row) => tableRow(row))),
   );
+  return interactive(el, { filter: "auto", ...options }).el;
 }
 
 export function tableRow(cells, attrs = {}) {

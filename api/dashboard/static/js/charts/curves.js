@@ -5,7 +5,7 @@
 
 import { h, note } from "../dom.js";
 import { conditionColour, conditionLabel, learnerDash, naming, translucent } from "../labels.js";
-import { draw, plotBox, refit } from "../plot.js";
+import { draw, plotBox, purge, purgeWithin, titled, wholeTicks } from "../plot.js";
 
 /** The bands of the endpoint, as the page's band selector names them. */
 export const BANDS = [
@@ -117,16 +117,40 @@ export function curveTraces(curve, named, result = {}) {
   return traces;
 }
 
-/** An x axis of whole trial numbers (no 1.5 ticks on a short grid). */
-export function trialAxis(curves) {
-  const last = Math.max(1, ...curves.map((c) => c.trials[c.trials.length - 1] || 1));
-  return { title: { text: "trial" }, tickformat: "d", ...(last <= 12 ? { dtick: 1 } : {}) };
+/** The last trial number of any curve (at least 1). */
+function lastTrial(curves) {
+  return Math.max(1, ...curves.map((c) => c.trials[c.trials.length - 1] || 1));
 }
 
-/** Fills `container` with one plot per body; reuses existing plot boxes (no flicker). */
+/** An x axis of whole trial numbers (no 1.5 ticks on a short grid), as many ticks as
+ * fit `width` px without running into each other. */
+export function trialAxis(curves, width = 800) {
+  return { title: { text: "trial" }, tickformat: "d", automargin: true, ...wholeTicks(lastTrial(curves), width) };
+}
+
+/** The panels' grid and the note under it, made once inside `container`. */
+function parts(container) {
+  let grid = container.querySelector(":scope > .plots");
+  if (!grid) {
+    purgeWithin(container);
+    container.replaceChildren();
+    grid = h("div", { class: "plots" });
+    container.append(grid);
+  }
+  let foot = container.querySelector(":scope > .curves-foot");
+  if (!foot) {
+    foot = h("p", { class: "note curves-foot", hidden: true });
+    container.append(foot);
+  }
+  return { grid, foot };
+}
+
+/** Fills `container` with one plot per body (in a grid of panels) and a note under
+ * them; reuses existing plot boxes (no flicker). Each plot follows its panel's width. */
 export function renderCurves(container, result) {
   const curves = (result && result.curves) || [];
   if (!curves.length) {
+    purgeWithin(container);
     container.replaceChildren(note("no data yet: no trial has finished"));
     return;
   }
@@ -135,40 +159,42 @@ export function renderCurves(container, result) {
   const what = `${bandLabel(result)}, ${runsText(curves)}`;
   const bodies = bodiesOf(curves);
   const wanted = new Set(bodies);
-  for (const box of [...container.querySelectorAll(".plot")]) {
-    if (!wanted.has(box.dataset.body)) box.remove();
-  }
-  for (const n of [...container.querySelectorAll(".note")]) n.remove();
-  // Lay out every panel first, then draw: plotly sizes a plot to its box as it draws.
-  let added = false;
-  const boxes = bodies.map((body) => {
-    let box = container.querySelector(`.plot[data-body="${CSS.escape(body)}"]`);
-    if (!box) {
-      box = plotBox(`curves-${body}`, { dataset: { body } });
-      container.append(box);
-      added = true;
+  const { grid, foot } = parts(container);
+  for (const box of [...grid.querySelectorAll(":scope > .plot")]) {
+    if (!wanted.has(box.dataset.body)) {
+      purge(box);
+      box.remove();
     }
+  }
+  // Lay out every panel first, then draw: plotly sizes a plot to its box as it draws
+  // (and a panel added later refits the others through their resize observers).
+  const boxes = bodies.map((body) => {
+    let box = grid.querySelector(`:scope > .plot[data-body="${CSS.escape(body)}"]`);
+    if (!box) box = plotBox(`curves-${body}`, { dataset: { body } });
+    grid.append(box); // in the order of the bodies
     return box;
   });
-  // Panels drawn before others were added keep their old width unless told.
-  if (added) boxes.forEach(refit);
+  const notes = [];
+  if (result.run_lines) notes.push("Thin lines: each run on its own (hover names the run).");
+  const thin = (result.band || "ci95") !== "none" && curves.some((c) => !c.band_complete);
+  if (thin) notes.push("Where fewer than two runs reached a trial there is no band (not enough data).");
+  foot.textContent = notes.join(" ");
+  foot.hidden = !notes.length;
   bodies.forEach((body, i) => {
     const box = boxes[i];
     const traces = curves.filter((c) => c.body === body).flatMap((c) => curveTraces(c, named, result));
     box.dataset.band = result.band || "ci95";
     box.dataset.runs = result.run_lines ? "yes" : "no";
-    draw(box, traces, {
-      title: { text: `${body}: ${kind}; ${what}` },
-      xaxis: trialAxis(curves),
-      yaxis: { title: { text: "fitness (m²)" } },
-      height: 360,
-    });
+    draw(
+      box,
+      traces,
+      {
+        ...titled([`${body}: ${kind}`, what]),
+        xaxis: trialAxis(curves),
+        yaxis: { title: { text: "fitness (m²)" }, automargin: true },
+        height: 380,
+      },
+      (width) => ({ xaxis: wholeTicks(lastTrial(curves), width) }),
+    );
   });
-  const thin = (result.band || "ci95") !== "none" && curves.some((c) => !c.band_complete);
-  const existing = container.querySelector(".curves-foot");
-  if (existing) existing.remove();
-  const foot = [];
-  if (result.run_lines) foot.push("Thin lines: each run on its own (hover names the run).");
-  if (thin) foot.push("Where fewer than two runs reached a trial there is no band (not enough data).");
-  if (foot.length) container.append(h("p", { class: "note curves-foot" }, foot.join(" ")));
 }

@@ -1,6 +1,6 @@
 // One experiment's learning curve: the fitness of each trial and the best so far.
 
-import { draw } from "../plot.js";
+import { draw, titled, wholeTicks } from "../plot.js";
 import { trialAxis } from "./curves.js";
 
 export function bestSoFar(values) {
@@ -37,10 +37,11 @@ export function renderExperimentCurve(el, rows) {
       },
     ],
     {
-      title: { text: "fitness per trial" },
+      ...titled("fitness per trial"),
       xaxis: trialAxis([{ trials: x }]),
-      yaxis: { title: { text: "fitness (m²)" } },
-      height: 360,
+      yaxis: { title: { text: "fitness (m²)" }, automargin: true },
+      height: 380,
     },
+    (width) => ({ xaxis: wholeTicks(Math.max(1, ...x), width) }),
   );
 }

@@ -5,7 +5,7 @@
 
 import { h, note } from "../dom.js";
 import { conditionLabel, naming } from "../labels.js";
-import { draw, plotBox } from "../plot.js";
+import { NARROW, draw, plotBox, purgeWithin, titled } from "../plot.js";
 
 const METRICS = [
   ["fitness", "fitness (m²)"],
@@ -17,12 +17,14 @@ const METRICS = [
  * that a saved plot still says which retest it is. */
 export function renderRetest(container, result, sigma = null) {
   const exps = (result && result.experiments) || [];
+  purgeWithin(container);
   if (!exps.length) {
     container.replaceChildren(note("no retest yet: no best trial has been replayed with noise"));
     return false;
   }
   const named = naming(exps);
   const label = (e) => `${e.body} · ${conditionLabel(e, named)}`;
+  const categories = new Set(exps.map(label)).size;
   const row = h("div", { class: "plot-row" });
   container.replaceChildren(row);
   // Lay out every box first, then draw: plotly sizes a plot to its box as it draws.
@@ -44,11 +46,14 @@ export function renderRetest(container, result, sigma = null) {
       boxes[i],
       [trace("original", "without noise", "#1f77b4"), trace("noisy", "with noise", "#ff7f0e")],
       {
-        title: { text: sigma === null ? title : `${title}, noise sigma ${sigma}` },
+        ...titled(sigma === null ? title : `${title}, noise sigma ${sigma}`),
         boxmode: "group",
-        height: 340,
-        yaxis: { title: { text: title } },
+        height: 380,
+        xaxis: { automargin: true },
+        yaxis: { title: { text: title }, automargin: true },
       },
+      // Condition names slant where the panel is too narrow to set them side by side.
+      (width) => ({ xaxis: { tickangle: width / categories < 110 || width < NARROW ? -35 : 0 } }),
     );
   });
   return true;

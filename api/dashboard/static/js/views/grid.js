@@ -1,13 +1,17 @@
 // #/grids/{id} : a grid's progress, learning curves, statistics, noise retest and
-// experiments. The grid is polled every 2 s; the rest reloads when its progress moves.
+// experiments, and what can be done with them: cancel, resume or extend experiments
+// (one, or the whole grid), run a noise retest (sigma, repeats, controllers) and follow
+// its job. The grid is polled every 2 s; the rest reloads when its progress moves.
+// A grid that does not exist: the router shows "no grid N" instead (main.js).
 
-import { ApiError, api, hasRoute, unwrap } from "../api.js";
-import { fill, h, link, note, num, progress, section, stateBar, stateChip, table, when } from "../dom.js";
+import { ApiError, api, hasRoute, post, unwrap } from "../api.js";
+import { fill, h, link, note, num, progress, section, stateBar, table, when } from "../dom.js";
 import { conditionLabel, controllerLabel, learnerText, naming, servoText } from "../labels.js";
-import { purge } from "../plot.js";
+import { purge, purgeWithin } from "../plot.js";
 import { poll } from "../poll.js";
 import { BANDS, renderCurves } from "../charts/curves.js";
 import { renderRetest } from "../charts/retest.js";
+import { experimentsSection } from "../tables/experiments.js";
 import { statsBlock } from "../tables/stats.js";
 import { downloadButton } from "../downloads.js";
 import { failure } from "./common.js";
@@ -49,28 +53,6 @@ function summary(g) {
     ]),
     progress(g.trials_done, g.trials_total),
     stateBar(g.states, g.experiments),
-  );
-}
-
-function experimentsTable(rows) {
-  if (!rows.length) return note("no experiments");
-  const variants = rows.some((e) => e.variant);
-  return table(
-    ["id", "body", "controller", "learner", ...(variants ? ["variant"] : []), "run", "seed", "state", "trials", "best fitness", "reason"],
-    rows.map((e) => [
-      link(`#/experiments/${e.id}`, `#${e.id}`),
-      link(`#/bodies/${encodeURIComponent(e.body)}`, e.body),
-      controllerLabel(e.controller),
-      e.learner,
-      ...(variants ? [e.variant || ""] : []),
-      e.run,
-      e.seed,
-      stateChip(e.state),
-      progress(e.trials_done, e.trials_total, ""),
-      num(e.best_fitness),
-      e.reason || "",
-    ]),
-    { class: "grid-table experiments" },
   );
 }
 
@@ -161,8 +143,8 @@ export function gridView(root, id) {
   let kind = "best";
   let band = "ci95";
   let withRuns = false;
-  const plots = h("div", { class: "plots" });
-  const curvesStatus = h("div");
+  const plots = h("div", { class: "curves-area" }); // the panels, then a note under them
+  const curvesStatus = h("div", { class: "curves-status" });
   const kindButton = (k, text) =>
     h("button", { type: "button", class: k === kind ? "toggle on" : "toggle", dataset: { kind: k }, onclick: () => setKind(k) }, text);
   const bandSelect = h(
@@ -211,9 +193,11 @@ export function gridView(root, id) {
       const r = await analysis("/grids/{}/curves", `/grids/${id}/curves?${query}`);
       if (asked !== curvesAsked) return;
       if (r === null) {
+        purgeWithin(plots);
         plots.replaceChildren();
         fill(curvesStatus, note("no data yet: this server has no curves endpoint"));
       } else if (r === "empty" || !r.curves || !r.curves.length) {
+        purgeWithin(plots);
         plots.replaceChildren();
         fill(curvesStatus, note("no data yet: no trial has finished"));
       } else {
@@ -254,6 +238,29 @@ export function gridView(root, id) {
     "aria-label": "repeats per experiment of the retest to run", style: { width: "4.5em" },
   });
   const retestButton = h("button", { type: "button", class: "run-retest", onclick: () => runRetest() }, "Run the noise retest");
+  // which controllers' experiments to replay: the grid's, all ticked to start with
+  const retestControllers = h("span", { class: "retest-controllers", role: "group", "aria-label": "controllers to retest" });
+  let controllersShown = "";
+  function showControllers(g) {
+    const key = JSON.stringify(g.controllers);
+    if (key === controllersShown) return;
+    controllersShown = key;
+    fill(
+      retestControllers,
+      g.controllers.length > 1
+        ? g.controllers.map((c) => h("label", { class: "choice" }, h("input", { type: "checkbox", value: c, checked: true }), ` ${controllerLabel(c)}`))
+        : null,
+    );
+  }
+  // the running job: its state and progress (replays back from the workers)
+  const jobBox = h("div", { class: "retest-job", hidden: true, "aria-live": "polite" });
+  function showJob(job) {
+    jobBox.hidden = false;
+    jobBox.dataset.state = job.state;
+    const { done, total } = job.progress;
+    const what = { queued: "queued behind other retests", running: "replaying the best trials with noise", completed: "done", failed: "failed" }[job.state] || job.state;
+    fill(jobBox, h("span", { class: "retest-job-state" }, `retest job ${job.id.slice(0, 8)}: ${what}`), progress(done, total, "replays"));
+  }
 
   /** The POST body from the inputs, or the problem with them (checked here, so that a
    * typo never reaches the server as a 422). */
@@ -266,7 +273,11 @@ export function gridView(root, id) {
     if (!Number.isInteger(repeats) || repeats < 1 || repeats > 50) {
       return { problem: "repeats must be a whole number from 1 to 50" };
     }
-    return { body: { sigma, repeats } };
+    const boxes = [...retestControllers.querySelectorAll("input[type=checkbox]")];
+    const chosen = boxes.filter((b) => b.checked).map((b) => b.value);
+    if (boxes.length && !chosen.length) return { problem: "choose at least one controller to retest" };
+    // all of them: the default (every completed experiment)
+    return { body: chosen.length && chosen.length < boxes.length ? { sigma, repeats, controllers: chosen } : { sigma, repeats } };
   }
 
   const JOB_POLL_MS = 1000;
@@ -278,6 +289,7 @@ export function gridView(root, id) {
   async function followJob(job) {
     while (job.state === "queued" || job.state === "running") {
       const { done, total } = job.progress;
+      showJob(job);
       retestButton.textContent =
         job.state === "queued" ? "queued behind other retests…" : `replaying the best trials with noise… ${done}/${total}`;
       await pause(JOB_POLL_MS);
@@ -301,8 +313,9 @@ export function gridView(root, id) {
     retestButton.disabled = true;
     retestButton.textContent = "replaying the best trials with noise…";
     try {
-      const job = await followJob(await api(`/grids/${id}/retest`, { method: "POST", body }));
+      const job = await followJob(await post(`/grids/${id}/retest`, body));
       if (job === null) return;
+      showJob(job);
       if (job.state === "failed") {
         retest.body.append(note(`retest failed: ${job.error}`, "error"));
         return;
@@ -334,7 +347,9 @@ export function gridView(root, id) {
       h("span", {}, "new retest:"),
       h("label", {}, "noise sigma ", sigmaInput),
       h("label", {}, "repeats ", repeatsInput),
+      retestControllers,
       retestButton,
+      jobBox,
     );
   }
 
@@ -386,6 +401,7 @@ export function gridView(root, id) {
       }
       const boxes = h("div");
       const named = r.sigma !== undefined && r.sigma !== null;
+      purgeWithin(retest.body);
       fill(retest.body, named ? retestCaption(r) : null, retestActions(), boxes);
       renderRetest(boxes, result, named ? r.sigma : null);
       retest.body.append(
@@ -406,16 +422,9 @@ export function gridView(root, id) {
     }
   }
 
-  async function loadExperiments() {
-    try {
-      const page = await api(`/experiments?grid_id=${id}&limit=10000`);
-      fill(exps.body, experimentsTable(page.data));
-    } catch (err) {
-      fill(exps.body, failure(err, "experiments"));
-    }
-  }
+  // after an action: the summary (and so the sections) at once, not in 2 s
+  const experiments = experimentsSection(exps.body, id, () => stop.now());
 
-  let lastKey = null;
   let lastAnalysis = 0;
   let analysedKey = null;
   const stop = poll(async () => {
@@ -433,10 +442,8 @@ export function gridView(root, id) {
     const finished = g.states.queued === 0 && g.states.running === 0;
     gridFinished = finished && g.states.completed > 0;
     retestButton.disabled = retestRunning || !gridFinished;
-    if (key !== lastKey) {
-      lastKey = key;
-      await loadExperiments();
-    }
+    showControllers(g);
+    await experiments.show(g);
     const due = finished || Date.now() - lastAnalysis >= ANALYSIS_EVERY_MS;
     if (key !== analysedKey && due) {
       analysedKey = key;
