@@ -91,7 +91,9 @@ def test_fast_path_agrees_with_nn_module(variant, extra, trials, steps, fake_pla
         np.testing.assert_allclose(a[key], b[key], atol=1e-6, rtol=0)
     assert int(a["adam_step"][0]) == int(b["adam_step"][0]) == trials * steps
     assert fast.prediction_error() == pytest.approx(slow.prediction_error(), abs=1e-6)
-    assert fast.prediction_baseline() == pytest.approx(slow.prediction_baseline(), abs=1e-12)
+    # the mean |y(t+1) - y(t)| of two trajectories equal to rounding (accumulated in
+    # another order, too): 1.8e-12 apart after 240 steps of vanilla
+    assert fast.prediction_baseline() == pytest.approx(slow.prediction_baseline(), abs=1e-9)
 
 
 def _recorded_commands(body: str, controller: str, impl: str, trials: int, seconds: float):
