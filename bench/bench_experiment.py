@@ -25,8 +25,8 @@ Each run prints, from that one run:
 ``--root DIR`` imports ``robots`` and ``workers`` from another checkout (to time an
 earlier version of the loop against this one with the same script).
 
-Targets: one spider imc_reservoir experiment of 300 trials x 60 s in at most 150 s
-(issue 3); overhead factors of at most 1.10 (open loop), 1.20 (reservoir) and 1.35
+Targets: one spider imc_reservoir experiment of 300 trials x 60 s in at most 150 s;
+overhead factors of at most 1.10 (open loop), 1.20 (reservoir) and 1.35
 (vanilla).
 """
 

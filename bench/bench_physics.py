@@ -1,7 +1,7 @@
 """Wall time of one 60 s trial per body under sinusoidal commands, and physics steps/s.
 
 Run by hand on one core: ``taskset -c 0 .venv/bin/python bench/bench_physics.py``.
-Target (issue 2): at most 0.35 s per 60 s spider trial.
+Target: at most 0.35 s per 60 s spider trial.
 
 Each trial also times the ``mj_step`` calls inside it: ``loop/mj`` is the trial's time
 over its MuJoCo time (what ``Simulation.step``'s own Python adds, and the loop here),

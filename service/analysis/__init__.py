@@ -1,4 +1,4 @@
-"""Analysis of a grid of experiments (issue 5): curves, statistics, retest, figures, report.
+"""Analysis of a grid of experiments: curves, statistics, retest, figures, report.
 
 Pure functions over plain trial rows (see :mod:`service.analysis.rows` for their
 shape); no database and no HTTP. Every result has ``to_dict()`` returning JSON-safe
