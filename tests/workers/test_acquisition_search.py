@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 
 from workers.learners import LocalSearchLearner, make_learner
 from workers.learners.acq_check import acquisition_gap
-from workers.learners.bo import BOLearner, BOOptions, CholeskyUCB, build_gp
+from workers.learners.bo import BOLearner, BOOptions
 from workers.learners.local_search import FAILURE_FACTOR, SUCCESS_FACTOR, LocalOptions
 
 
@@ -21,61 +20,14 @@ def _bump_problem(seed: int, n: int, d: int = 18) -> tuple[np.ndarray, np.ndarra
     return x, y
 
 
-def _clustered_problem(seed: int, n: int, d: int = 18) -> tuple[np.ndarray, np.ndarray]:
-    """Points crowded round one centre, noise for fitness (as a late, stuck run looks:
-    standardised, the acquisition's maximum is far from every point)."""
-    rng = np.random.default_rng(seed)
-    x = np.clip(rng.uniform(size=d) + 0.05 * rng.standard_normal((n, d)), 0.0, 1.0)
-    return x, rng.normal(size=n)
-
-
 PROBLEMS = [(0, 60), (1, 120), (2, 200)]
-SIZES = [(3, 50), (4, 150), (5, 300)]
 
 
-@pytest.mark.parametrize(("seed", "n"), PROBLEMS + SIZES)
+@pytest.mark.parametrize(("seed", "n"), PROBLEMS)
 def test_proposal_is_within_one_percent_of_a_much_longer_search(seed: int, n: int) -> None:
     x, y = _bump_problem(seed, n)
     mine, best = acquisition_gap(BOLearner(18, seed, BOOptions(n_init=10)), n + 1, x, y)
     assert best - mine <= 0.01 * abs(best), (mine, best)
-
-
-@pytest.mark.parametrize("standardize", [False, True])
-@pytest.mark.parametrize("problem", ["bump", "clustered"])
-@pytest.mark.parametrize(("seed", "n"), [(6, 20), *SIZES])
-def test_the_bounded_sweep_finds_the_same_best_candidates_as_the_full_one(
-        seed: int, n: int, problem: str, standardize: bool) -> None:
-    # n = 20 is below BOUND_POINTS (the bound then conditions on every point); the
-    # candidates end with copies of the 20 best and one more of the best: exact ties.
-    x, y = (_bump_problem if problem == "bump" else _clustered_problem)(seed, n)
-    learner = BOLearner(18, seed, BOOptions(n_init=10, standardize=standardize))
-    targets = learner.targets(y)
-    ucb = CholeskyUCB(build_gp(torch.from_numpy(x), torch.from_numpy(targets),
-                               learner.options), learner.options.beta)
-    cand = learner.candidates(n + 1, x, targets)
-    best = torch.argsort(ucb.batch(cand), descending=True)[:20]
-    cand = torch.cat([cand, cand[best], cand[best[:1]]])
-    full = ucb.batch(cand).numpy()
-    assert np.sum(full == full.max()) == 3  # the best, tied three times
-    for k in (1, 2, 16, 64):
-        top, values = ucb.top(cand, k)
-        np.testing.assert_array_equal(top, np.argsort(-full, kind="stable")[:k])
-        seen = ~np.isnan(values.numpy())
-        np.testing.assert_array_equal(values.numpy()[seen], full[seen])
-        assert seen.sum() < len(cand) / 4  # the bound rules most of them out
-
-
-@pytest.mark.parametrize(("seed", "n"), [(7, 20), (8, 300)])
-def test_the_sweeps_bound_is_never_below_the_exact_ucb(seed: int, n: int) -> None:
-    x, y = _bump_problem(seed, n)
-    learner = BOLearner(18, seed, BOOptions(n_init=10))
-    ucb = CholeskyUCB(build_gp(torch.from_numpy(x), torch.from_numpy(y), learner.options),
-                      learner.options.beta)
-    cand = learner.candidates(n + 1, x, y)
-    mu, bound = ucb._bounds(ucb._augment(cand), ucb._buffers(256))
-    full = ucb.batch(cand)
-    assert torch.all(bound[: len(cand)] >= full)
-    np.testing.assert_allclose(mu[: len(cand)].numpy(), ucb.posterior(cand)[0].numpy(), rtol=1e-9)
 
 
 def test_a_uniform_sweep_alone_misses_the_maximum() -> None:
@@ -159,19 +111,24 @@ def test_local_search_rejects_bad_options(options: dict, field: str) -> None:
 
 @pytest.mark.slow
 def test_real_spider_run_proposals_reach_the_acquisition_maximum() -> None:
-    # A real BO experiment (spider, open loop, 120 trials of 60 s); every second GP-UCB
-    # step is checked against the much longer search (about 3 minutes in all).
+    # Three real BO experiments (spider, open loop, 120 trials of 60 s, seeds 0, 1 and
+    # 2); every second GP-UCB step is checked against the much longer search (about 8
+    # minutes in all). One run's 35 steps are too few to tell a search that misses more
+    # often from an unlucky run; a faster search once passed seed 1 and missed 23 % of
+    # seed 2's steps (by up to 18 %).
     from workers.experiment import ExperimentContext, run_experiment
     from workers.spec import ExperimentSpec
 
-    spec = ExperimentSpec(body="spider", controller="open_loop", learner="bo", seed=0,
-                          trials=120)
-    records = list(run_experiment(spec))
-    x = np.array([r.params for r in records])
-    y = np.array([r.fitness for r in records])
-    learner = ExperimentContext(spec).learner
     rel = []
-    for number in range(learner.options.n_init + 1, spec.trials + 1, 2):
-        mine, best = acquisition_gap(learner, number, x[: number - 1], y[: number - 1])
-        rel.append((best - mine) / abs(best))
+    for seed in (0, 1, 2):
+        spec = ExperimentSpec(body="spider", controller="open_loop", learner="bo",
+                              seed=seed, trials=120)
+        records = list(run_experiment(spec))
+        x = np.array([r.params for r in records])
+        y = np.array([r.fitness for r in records])
+        learner = ExperimentContext(spec).learner
+        for number in range(learner.options.n_init + 1, spec.trials + 1, 2):
+            mine, best = acquisition_gap(learner, number, x[: number - 1], y[: number - 1])
+            rel.append((best - mine) / abs(best))
+    assert len(rel) == 105
     assert np.mean(np.array(rel) <= 0.005) >= 0.95, sorted(rel)[-5:]

@@ -1,9 +1,8 @@
 """How close a BO proposal comes to the maximum of its own acquisition.
 
 A reference maximum is found by a search far longer than the learner's: many more
-Sobol points, shells at more radii around more observed points, and L-BFGS-B (200
-iterations) from each of the best 64 of them on its own. Used by the tests and by
-``bench/science_bo.py``.
+Sobol points, shells at more radii around more observed points, and L-BFGS-B from the
+best 64 of them. Used by the tests and by ``bench/science_bo.py``.
 """
 
 from __future__ import annotations
@@ -37,9 +36,9 @@ def acquisition_gap(learner: BOLearner, number: int, x: np.ndarray,
             "n_candidates", "n_local", "shell_radii", "shell_points", "n_starts",
             "refine_steps")}}))
     cand = longer.candidates(number, x, targets)
-    top, values = ucb.top(cand, LONG_SEARCH.n_starts)
-    best = float(values[top[0]])
-    for i in top.tolist():  # each start its own L-BFGS-B problem
+    values = ucb.batch(cand)
+    best = float(values.max())
+    for i in torch.argsort(values, descending=True)[: LONG_SEARCH.n_starts].tolist():
         best = max(best, float(refine(ucb, cand[i].numpy(), LONG_SEARCH.refine_steps)[1][0]))
     mine = float(ucb.batch(torch.from_numpy(proposal).reshape(1, -1))[0])
     return mine, max(best, mine)

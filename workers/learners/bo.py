@@ -7,20 +7,19 @@ fitnesses. The acquisition is UCB ``mu + sqrt(beta) sigma`` with ``beta = 9`` (t
 thesis' ``mu + 3 sigma``), i.e. BoTorch's ``UpperConfidenceBound(model, beta=9)``.
 
 Searching the acquisition: BoTorch's ``optimize_acqf`` costs 0.3-1 s a step, so the UCB
-is evaluated here from the same model's kernel and mean by one Cholesky factorisation
-of the training covariance and triangular solves (the exact GP posterior, tested equal
-to BoTorch's; :mod:`workers.learners.ucb`). With a short lengthscale in 18-22
+is evaluated here from the same model's kernel and mean modules by one Cholesky
+factorisation of the training covariance and triangular solves (the exact GP
+posterior, tested equal to BoTorch's UCB). With a short lengthscale in 18-22
 dimensions the UCB's maximum sits on a thin shell around the best observed points,
 where uniform candidates almost never land; so the candidates are a scrambled-Sobol
-sweep plus points on shells of several radii around the best observed points. The best
-``n_starts`` of them (found exactly, most candidates ruled out by a bound on their UCB)
-are then refined together by L-BFGS-B inside [0, 1]^d, with the UCB's gradient written
-out. The point returned is the best UCB among everything evaluated.
+sweep plus points on shells of several radii around the best observed points, and the
+best few are then refined by L-BFGS-B inside [0, 1]^d. The point returned is the best
+UCB among everything evaluated.
 """
 
 from __future__ import annotations
 
-import time
+import math
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -28,13 +27,12 @@ import torch
 from botorch.models import SingleTaskGP
 from gpytorch.kernels import MaternKernel, ScaleKernel
 from gpytorch.means import ConstantMean
-from scipy.optimize import Bounds, minimize
+from scipy.optimize import minimize
 
 from workers import seeding
 from workers.learners.base import clean_fitness
 from workers.learners.lhs import latin_hypercube
 from workers.learners.local_search import N_INIT_RANGE, reflect_unit
-from workers.learners.ucb import CholeskyUCB
 from workers.ranges import Range
 
 BO_RANGES: dict[str, Range] = {
@@ -77,7 +75,7 @@ class BOOptions:
         shell_points: candidates per shell, 0..1024; ``n_local * len(shell_radii) *
             shell_points`` at most 65536.
         n_starts: candidates refined by L-BFGS-B, 0..64.
-        refine_steps: L-BFGS-B iterations (all starts together, one problem), 0..1000.
+        refine_steps: L-BFGS-B iterations per start, 0..1000.
     """
 
     n_init: int = 50
@@ -91,7 +89,7 @@ class BOOptions:
     shell_radii: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.35)
     shell_points: int = 64
     n_starts: int = 16
-    refine_steps: int = 20
+    refine_steps: int = 50
 
     @classmethod
     def from_dict(cls, options: dict) -> BOOptions:
@@ -155,6 +153,84 @@ def build_gp(x: torch.Tensor, y: torch.Tensor, opts: BOOptions) -> SingleTaskGP:
     return model
 
 
+class CholeskyUCB:
+    """UCB of a ``SingleTaskGP`` with fixed noise, by Cholesky and triangular solves.
+
+    Args:
+        model: the GP (its kernel, mean and noise are read, not copied).
+        beta: UCB ``beta``.
+    """
+
+    def __init__(self, model: SingleTaskGP, beta: float) -> None:
+        self.model = model
+        self.sqrt_beta = float(beta) ** 0.5
+        x = model.train_inputs[0]
+        y = model.train_targets
+        noise = model.likelihood.noise.reshape(-1)
+        with torch.no_grad():
+            k_xx = model.covar_module(x).to_dense()
+            k_xx = k_xx + torch.diag_embed(noise.expand(x.shape[0]))
+            self.chol = torch.linalg.cholesky(k_xx)
+            self.mean_const = model.mean_module.constant.detach().reshape(())
+            resid = (y - self.mean_const).unsqueeze(-1)
+            self.alpha = torch.cholesky_solve(resid, self.chol).squeeze(-1)
+            self.prior_var = model.covar_module.outputscale.detach().reshape(())
+        self.x = x
+
+        base = model.covar_module.base_kernel
+        self._matern52 = isinstance(base, MaternKernel) and base.nu == 2.5
+        if self._matern52:
+            ls = base.lengthscale.detach().reshape(-1)
+            self._x_scaled = x / ls
+            self._ls = ls
+
+    def __call__(self, c: torch.Tensor) -> torch.Tensor:
+        """UCB at ``(m, d)`` points, shape ``(m,)`` (differentiable in ``c``).
+
+        For Matern 5/2 the cross-covariance is written out (differentiable at zero
+        distance, where a refinement that starts on an observed point begins).
+        """
+        if not self._matern52:
+            return self._ucb_from_cross(self.model.covar_module(c, self.x).to_dense())
+        diff = (c / self._ls).unsqueeze(-2) - self._x_scaled
+        r = (diff * diff).sum(-1).clamp_min(1e-36).sqrt() * math.sqrt(5.0)
+        k_cx = self.prior_var * (1.0 + r + r * r / 3.0) * torch.exp(-r)
+        return self._ucb_from_cross(k_cx)
+
+    def batch(self, c: torch.Tensor, chunk: int = 1024) -> torch.Tensor:
+        """UCB at ``(m, d)`` points without autograd, in chunks (the candidate sweep).
+
+        For the Matern 5/2 kernel the cross-covariance is computed in place from the
+        kernel module's own lengthscale and outputscale (equal to GPyTorch's to ~1e-9,
+        tested), which is several times faster than the module's generic path.
+        """
+        out = []
+        with torch.no_grad():
+            for i in range(0, c.shape[0], chunk):
+                part = c[i : i + chunk]
+                if self._matern52:
+                    s = torch.cdist(part / self._ls, self._x_scaled)
+                    s *= math.sqrt(5.0)
+                    k = s * s
+                    k /= 3.0
+                    k += s
+                    k += 1.0
+                    s.neg_()
+                    s.exp_()
+                    k *= s
+                    k *= self.prior_var
+                else:
+                    k = self.model.covar_module(part, self.x).to_dense()
+                out.append(self._ucb_from_cross(k))
+        return torch.cat(out)
+
+    def _ucb_from_cross(self, k_cx: torch.Tensor) -> torch.Tensor:
+        mu = self.mean_const + k_cx @ self.alpha
+        v = torch.linalg.solve_triangular(self.chol, k_cx.T, upper=False)
+        var = (self.prior_var - (v * v).sum(0)).clamp_min(1e-12)
+        return mu + self.sqrt_beta * var.sqrt()
+
+
 class BOLearner:
     """GP-UCB after ``n_init`` LHS samples.
 
@@ -202,53 +278,40 @@ class BOLearner:
 
     def candidates(self, number: int, x: np.ndarray, y: np.ndarray) -> torch.Tensor:
         """``(m, d)`` points where the UCB is evaluated: Sobol, the best observed points
-        and shells around them (every draw from the trial's own stream), written into
-        one array."""
+        and shells around them (every draw from the trial's own stream)."""
         opts = self.options
-        order = np.argsort(-y, kind="stable")[: max(opts.n_local, opts.n_starts)]
-        local = x[order[: opts.n_local]]
-        shells = len(local) and opts.shell_points and opts.shell_radii
-        n_shell = len(local) * len(opts.shell_radii) * opts.shell_points if shells else 0
-        out = torch.empty(opts.n_candidates + len(order) + n_shell, self.d, dtype=torch.float64)
         sobol = torch.quasirandom.SobolEngine(
             self.d, scramble=True, seed=seeding.int_seed(self.seed, "learner", number)
         )
-        sobol.draw(opts.n_candidates, out=out[: opts.n_candidates], dtype=torch.float64)
-        out[opts.n_candidates : opts.n_candidates + len(order)] = torch.from_numpy(x[order])
-        if shells:
+        parts = [sobol.draw(opts.n_candidates, dtype=torch.float64)]
+        order = np.argsort(-y, kind="stable")[: max(opts.n_local, opts.n_starts)]
+        parts.append(torch.from_numpy(x[order]))
+        local = x[order[: opts.n_local]]
+        if len(local) and opts.shell_points and opts.shell_radii:
             rng = seeding.generator(self.seed, "learner", number, 1)
             radii = np.repeat(np.asarray(opts.shell_radii, dtype=np.float64), opts.shell_points)
-            pts = out.numpy()[opts.n_candidates + len(order):].reshape(len(local), radii.size,
-                                                                       self.d)
-            rng.standard_normal(out=pts)  # directions, uniform on the sphere
-            pts /= np.linalg.norm(pts, axis=-1, keepdims=True)
-            pts *= radii[None, :, None]
-            pts += local[:, None, :]
-            reflect_unit(pts, out=pts)
-        return out
+            dirs = rng.standard_normal((len(local), radii.size, self.d))
+            dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
+            shells = local[:, None, :] + radii[None, :, None] * dirs
+            parts.append(torch.from_numpy(reflect_unit(shells.reshape(-1, self.d))))
+        return torch.cat(parts, dim=0)
 
     def _search(self, number: int, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         opts = self.options
-        t0 = time.thread_time()
         model = build_gp(torch.from_numpy(x), torch.from_numpy(y), opts)
         ucb = CholeskyUCB(model, opts.beta)
-        t1 = time.thread_time()
         cand = self.candidates(number, x, y)
-        t2 = time.thread_time()
-        top, values = ucb.top(cand, opts.n_starts)
-        best_x, best_v = cand[top[0]].numpy().copy(), float(values[top[0]])
-        t3 = time.thread_time()
+        values = ucb.batch(cand)
+        best_i = int(torch.argmax(values))
+        best_x, best_v = cand[best_i].numpy().copy(), float(values[best_i])
         if opts.n_starts and opts.refine_steps:
-            z, v = refine(ucb, cand[torch.from_numpy(top)].numpy(), opts.refine_steps)
+            top = torch.argsort(values, descending=True)[: opts.n_starts]
+            z, v = refine(ucb, cand[top].numpy(), opts.refine_steps)
             i = int(np.argmax(v))
             if v[i] > best_v:
                 best_x, best_v = z[i], float(v[i])
-        t4 = time.thread_time()
-        # "seconds": CPU time of this thread per part (what bench/bench_bo.py splits)
         self.last_search = {"model": model, "candidates": cand, "values": values,
-                            "best_value": best_v,
-                            "seconds": {"fit": t1 - t0, "candidates": t2 - t1,
-                                        "sweep": t3 - t2, "refine": t4 - t3}}
+                            "best_value": best_v}
         return best_x.astype(np.float64).clip(0.0, 1.0)
 
 
@@ -257,8 +320,7 @@ def refine(ucb: CholeskyUCB, starts: np.ndarray, iterations: int) -> tuple[np.nd
 
     The starts are refined together, as one problem in ``m * d`` variables whose
     objective is the sum of their UCBs (the terms are independent, so its maximum is
-    every start's local maximum): each evaluation is one call of
-    :meth:`CholeskyUCB.value_and_grad` for all starts.
+    every start's local maximum) at one batched, autograd evaluation per step.
 
     Returns:
         ``(points (m, d), UCB at each (m,))``; no point is worse than its start.
@@ -267,15 +329,17 @@ def refine(ucb: CholeskyUCB, starts: np.ndarray, iterations: int) -> tuple[np.nd
     m, d = starts.shape
 
     def negative(z: np.ndarray) -> tuple[float, np.ndarray]:
-        v, g = ucb.value_and_grad(z.reshape(m, d))
-        return -float(v.sum()), -g.reshape(-1)
+        zt = torch.from_numpy(z).reshape(m, d).requires_grad_(True)
+        v = ucb(zt).sum()
+        (g,) = torch.autograd.grad(v, zt)
+        return -float(v.detach()), -g.numpy().reshape(-1).astype(np.float64)
 
     res = minimize(negative, starts.reshape(-1), jac=True, method="L-BFGS-B",
-                   bounds=Bounds(np.zeros(m * d), np.ones(m * d)),
-                   options={"maxiter": int(iterations)})
-    z = np.clip(res.x.reshape(m, d), 0.0, 1.0)
-    both = ucb.value_and_grad(np.concatenate([z, starts]))[0]
-    v, v0 = both[:m].copy(), both[m:]
+                   bounds=[(0.0, 1.0)] * (m * d), options={"maxiter": int(iterations)})
+    with torch.no_grad():
+        z = np.clip(res.x.reshape(m, d), 0.0, 1.0)
+        v = ucb(torch.from_numpy(z)).numpy()
+        v0 = ucb(torch.from_numpy(starts)).numpy()
     worse = v < v0
     z[worse], v[worse] = starts[worse], v0[worse]
     return z, v

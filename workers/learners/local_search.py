@@ -60,21 +60,11 @@ class LocalOptions:
                              f"{self.sigma_min}, {self.sigma0}, {self.sigma_max}")
 
 
-def reflect_unit(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+def reflect_unit(x: np.ndarray) -> np.ndarray:
     """Fold values into [0, 1] by reflection at the bounds (keeps the step's length
-    distribution near a wall, unlike clipping, which piles points on it).
-
-    Values already inside are kept as they are (``np.mod`` leaves them unchanged too,
-    but costs far more than the test), so only the few outside are folded. ``out``
-    (float64, ``x`` itself allowed) receives the result instead of a new array.
-    """
-    x = np.asarray(x, dtype=np.float64)
-    out = np.add(x, 0.0, out=out)  # -0.0 becomes 0.0, as np.mod has it
-    outside = ~((out >= 0.0) & (out <= 1.0))
-    if outside.any():
-        folded = np.mod(out[outside], 2.0)
-        out[outside] = np.where(folded > 1.0, 2.0 - folded, folded)
-    return out
+    distribution near a wall, unlike clipping, which piles points on it)."""
+    x = np.mod(x, 2.0)
+    return np.where(x > 1.0, 2.0 - x, x)
 
 
 class LocalSearchLearner:
