@@ -14,11 +14,12 @@ import socket
 import sys
 from collections.abc import AsyncIterator
 
-from fastapi import APIRouter, FastAPI
+from fastapi import APIRouter, Depends, FastAPI
 
 from api.errors import install_error_handlers
 from api.limits import RequestLimits
 from api.openapi import install_openapi
+from api.query import UNKNOWN_QUERY_RESPONSE, known_query_only
 from api.security import BearerAuth, HostGuard, OriginGuard, allowed_host_names
 from service.nursery import LeaseHeld, Nursery
 from service.settings import Settings, apply_process_environment
@@ -95,7 +96,9 @@ def create_app(settings: Settings | None = None, *, nursery: Nursery | None = No
 
     from api.routes import bodies, compare, evolutions, experiments, exports, grids, health, jobs
 
-    api = APIRouter(prefix=API_PREFIX)
+    # Every endpoint refuses query keys it does not take (a typo is a 422, not ignored).
+    api = APIRouter(prefix=API_PREFIX, dependencies=[Depends(known_query_only)],
+                    responses=UNKNOWN_QUERY_RESPONSE)
     api.include_router(grids.router)
     api.include_router(jobs.router)
     api.include_router(experiments.router)

@@ -36,6 +36,14 @@ ExperimentSort = Literal[
     "variant", "-variant", "run", "-run", "seed", "-seed", "state", "-state",
     "trials_done", "-trials_done", "best_fitness", "-best_fitness",
 ]
+#: The orders of an experiment's trials (``db.store.TRIAL_SORTS``, ``-`` descending;
+#: spelled out here so that the schema module does not load the database layer).
+TRIAL_SORT_NAMES = (
+    "number", "fitness", "d_dir", "d_dev", "end_x", "end_y", "path_length",
+    "tracking_error", "prediction_error", "saturation", "unstable", "wall_physics",
+    "wall_controller", "wall_learner",
+)
+TrialSort = Literal[tuple(x for n in TRIAL_SORT_NAMES for x in (n, f"-{n}"))]  # type: ignore[valid-type]
 
 
 def check_ids(ids: list[int], loc: tuple[str, ...], what: str = "grid") -> list[int]:
@@ -181,6 +189,9 @@ class ExperimentPublic(BaseModel):
     finished_at: UtcDateTime | None
     #: Names of the trials' parameters in their flat order (only on a single experiment).
     parameter_names: list[str] = []
+    #: The evolution's individual that learns here, ``{evolution_id, id, generation}``
+    #: (only on a single experiment; null for a grid's experiment).
+    individual: dict[str, int] | None = None
 
 
 class ExperimentsPublic(BaseModel):

@@ -91,6 +91,11 @@ def members(session: Session, evolution_id: int,
     return [(i, s, r, b) for i, s, r, b in rows]
 
 
+def individual_of_experiment(session: Session, experiment_id: int) -> Individual | None:
+    """The individual that learns in an experiment (None: the experiment is a grid's)."""
+    return session.scalar(select(Individual).where(Individual.experiment_id == experiment_id))
+
+
 def last_trials_mean(session: Session, experiment_id: int, k: int) -> float | None:
     """The mean fitness of an experiment's last ``k`` trials (None: no trial has one)."""
     last = (select(Trial.fitness).where(Trial.experiment_id == experiment_id)

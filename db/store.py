@@ -557,12 +557,31 @@ def commit_trials(
     return statuses
 
 
+TRIAL_SORTS = ("number", *TRIAL_METRICS)
+"""The orders of an experiment's trials: a column, ``-`` first for descending."""
+
+
+def _trial_order(sort: str) -> list[Any]:
+    """ORDER BY of a trial sort name: NULLs last either way, then the trial number."""
+    name = sort.removeprefix("-")
+    if name not in TRIAL_SORTS:
+        raise ValueError(f"unknown sort {sort!r}; known: {', '.join(TRIAL_SORTS)}")
+    col = getattr(Trial, name)
+    desc = sort.startswith("-")
+    if name == "number":
+        return [col.desc() if desc else col]
+    return [col.is_(None), col.desc() if desc else col, Trial.number]
+
+
 def trial_rows(
-    session: Session, experiment_id: int, *, offset: int = 0, limit: int | None = None
+    session: Session, experiment_id: int, *, offset: int = 0, limit: int | None = None,
+    sort: str = "number",
 ) -> list[dict[str, Any]]:
-    """Trials of one experiment in order, as flat dicts (``params`` as a float list)."""
+    """Trials of one experiment in ``sort`` order (trial number by default), as flat
+    dicts (``params`` as a float list)."""
     cols = [Trial.number, Trial.params, *(getattr(Trial, k) for k in TRIAL_METRICS), Trial.extra]
-    q = select(*cols).where(Trial.experiment_id == experiment_id).order_by(Trial.number)
+    q = (select(*cols).where(Trial.experiment_id == experiment_id)
+         .order_by(*_trial_order(sort)))
     if offset:
         q = q.offset(offset)
     if limit is not None:

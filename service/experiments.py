@@ -29,6 +29,7 @@ from db import (
     Database,
     Experiment,
     Trial,
+    evolution_store,
     store,
 )
 from db.models import utcnow
@@ -90,6 +91,9 @@ def get_experiment(db: Database, experiment_id: int) -> dict[str, Any]:
         exp = _get(s, experiment_id)
         out = public(exp)
         out["parameter_names"] = parameter_names(exp.body, exp.body_yaml)
+        born = evolution_store.individual_of_experiment(s, experiment_id)
+        out["individual"] = None if born is None else {
+            "evolution_id": born.evolution_id, "id": born.id, "generation": born.generation}
         return out
 
 
@@ -138,12 +142,17 @@ def flatten(row: dict[str, Any]) -> dict[str, Any]:
 
 
 def trials(
-    db: Database, experiment_id: int, *, offset: int = 0, limit: int | None = None
+    db: Database, experiment_id: int, *, offset: int = 0, limit: int | None = None,
+    sort: str = "number",
 ) -> tuple[list[dict[str, Any]], int]:
-    """Flat trial rows of one experiment, in trial order, and how many it has."""
+    """Flat trial rows of one experiment, in ``sort`` order (see
+    ``db.store.trial_rows``), and how many it has."""
+    if sort.removeprefix("-") not in store.TRIAL_SORTS:
+        raise InvalidInput(("query", "sort"), f"unknown sort {sort!r}; known: "
+                           f"{', '.join(store.TRIAL_SORTS)} (- first: descending)")
     with db.session(write=False) as s:
         exp = _get(s, experiment_id)
-        rows = store.trial_rows(s, experiment_id, offset=offset, limit=limit)
+        rows = store.trial_rows(s, experiment_id, offset=offset, limit=limit, sort=sort)
         return [flatten(r) for r in rows], int(exp.trials_done)
 
 

@@ -27,6 +27,10 @@ NOT_FOUND = {404: {"description": "No such evolution."}}
 STATE_CONFLICT = {409: {"description": "The evolution's state does not allow it."}}
 
 
+#: An integer that is not a bool (``true`` is not 1 trial).
+StrictCount = Annotated[int, Field(strict=True)]
+
+
 class EvolutionCreate(BaseModel):
     """An evolution: ``initial`` bodies, then ``generations - 1`` generations of
     ``lambda`` newborns, each learning before (mu+lambda) or (mu,lambda) selection."""
@@ -49,9 +53,11 @@ class EvolutionCreate(BaseModel):
                              description="generations including the initial one")
     selection: Literal["plus", "comma"] = "plus"
     tournament: int = Field(default=2, ge=1, le=1000, strict=True)
-    mutation_rates: dict[str, float] | None = Field(
+    mutation_rates: dict[str, Annotated[float, Field(strict=True, ge=0,
+                                                     allow_inf_nan=False)]] | None = Field(
         default=None, description="add_module, remove_subtree, rotate, swap_type (relative)")
-    crossover_probability: float = Field(default=0.0, ge=0, le=1, allow_inf_nan=False)
+    crossover_probability: float = Field(default=0.0, ge=0, le=1, allow_inf_nan=False,
+                                         strict=True)
     limits: dict[str, Any] = Field(
         default_factory=dict,
         description="max_modules, min_hinges, max_hinges, max_depth, hinge_probability")
@@ -59,7 +65,7 @@ class EvolutionCreate(BaseModel):
         default_factory=dict,
         description="controller, learner, trials, trial_seconds, learner_options, "
                     "controller_options, servo, servo_options, physics")
-    fitness: Literal["best"] | dict[Literal["mean_last"], int] = Field(
+    fitness: Literal["best"] | dict[Literal["mean_last"], StrictCount] = Field(
         default="best", description="best (the best trial) or {mean_last: k}")
 
 

@@ -23,6 +23,7 @@ from api.schemas import (
     TrialDetail,
     TrialNumber,
     TrialPath,
+    TrialSort,
     TrialsPublic,
 )
 from service import experiments, media
@@ -74,11 +75,16 @@ def get_trials(
     experiment_id: ExperimentId,
     nursery: NurseryDep,
     format: Literal["json", "csv"] = "json",  # noqa: A002 - the query parameter's name
+    sort: Annotated[TrialSort, Query(
+        description="the order: a column, `-` first for descending; ties by trial "
+                    "number; missing values last either way")] = "number",
     offset: Offset = 0,
     limit: Annotated[int | None, Query(ge=1, le=100_000)] = None,
 ):
-    """One flat row per trial: ``number``, the metrics, ``params_0..``; JSON or CSV."""
-    rows, count = experiments.trials(nursery.db, experiment_id, offset=offset, limit=limit)
+    """One flat row per trial: ``number``, the metrics, ``params_0..``; JSON or CSV.
+    ``count`` is the experiment's number of trials, over all pages."""
+    rows, count = experiments.trials(nursery.db, experiment_id, offset=offset, limit=limit,
+                                     sort=sort)
     if format == "csv":
         return Response(
             experiments.trials_csv(rows),

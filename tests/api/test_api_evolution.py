@@ -83,6 +83,12 @@ def test_cancel_resume_and_paging(client):
                       params={"limit": 1, "offset": 1}).json()
     assert page["count"] == 2 and page["data"][0]["detail"] == "snake"
     assert page["data"][0]["operator"] == "initial"
+    # an individual's experiment says whose it is; a grid's experiment says none
+    snake = client.get(f"/api/v1/experiments/{page['data'][0]['experiment_id']}").json()
+    assert snake["individual"] == {"evolution_id": eid, "id": page["data"][0]["id"],
+                                   "generation": 0}
+    assert client.get("/api/v1/experiments", params={"limit": 1}).json()["data"][0][
+        "individual"] is None
     assert client.post(f"/api/v1/evolutions/{eid}/cancel").json()["state"] == "cancelled"
     assert {client.get(f"/api/v1/experiments/{i}").json()["state"] for i in ids} == {
         "cancelled"}

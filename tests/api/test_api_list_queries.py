@@ -163,3 +163,47 @@ def test_the_document_lists_the_new_parameters_and_the_422(served):
     names = {p["name"] for p in exps["parameters"]}
     assert {"grid_id", "body", "controller", "learner", "variant", "state", "sort"} <= names
     assert "422" in doc["paths"]["/api/v1/bodies"]["get"]["responses"]
+
+
+@pytest.mark.parametrize("path", [
+    "/api/v1/grids/{gid}/curves",
+    "/api/v1/grids/{gid}/stats",
+    "/api/v1/grids/{gid}",
+    "/api/v1/compare",
+    "/api/v1/evolutions",
+])
+def test_every_endpoint_names_an_unknown_query_key(served, path):
+    _, c, ids = served
+    url = path.format(gid=ids[0])
+    known = {"grids": f"{ids[0]}"} if path == "/api/v1/compare" else {}
+    r = c.get(url, params={**known, "bnad": "se"})
+    assert r.status_code == 422, r.text
+    (detail,) = r.json()["detail"]
+    assert detail["loc"] == ["query", "bnad"] and detail["type"] == "extra_forbidden"
+    assert "unknown query parameter 'bnad'" in detail["msg"]
+
+
+def test_trials_sort_on_the_server(served):
+    _, c, ids = served
+    eid = c.get(f"/api/v1/grids/{ids[0]}").json()["experiment_ids"][0]
+    base = f"/api/v1/experiments/{eid}/trials"
+    rows = c.get(base).json()["data"]
+    assert [r["number"] for r in rows] == [1, 2, 3]
+    best_first = c.get(base, params={"sort": "-fitness"}).json()
+    fitness = [r["fitness"] for r in best_first["data"]]
+    assert fitness == sorted((r["fitness"] for r in rows), reverse=True)
+    assert best_first["count"] == 3
+    page = c.get(base, params={"sort": "-fitness", "offset": 1, "limit": 1}).json()["data"]
+    assert [r["number"] for r in page] == [best_first["data"][1]["number"]]
+    assert [r["number"] for r in c.get(base, params={"sort": "-number"}).json()["data"]] == [
+        3, 2, 1]
+    r = c.get(base, params={"sort": "params_0"})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "sort"]
+
+
+def test_trial_sort_names_agree_with_the_store():
+    from api.schemas import TRIAL_SORT_NAMES, TrialSort
+
+    assert TRIAL_SORT_NAMES == store.TRIAL_SORTS
+    assert set(typing.get_args(TrialSort)) == {
+        *store.TRIAL_SORTS, *(f"-{s}" for s in store.TRIAL_SORTS)}

@@ -12,7 +12,25 @@ from service import grids
 from service.nursery import Nursery
 from tests.service.support import settings_for
 
-EXAMPLES = sorted((Path(__file__).resolve().parents[3] / "examples").glob("*.yaml"))
+ALL_EXAMPLES = sorted((Path(__file__).resolve().parents[3] / "examples").glob("*.yaml"))
+#: Evolution specs (``nursery evolve``); every other example is a grid (``nursery submit``).
+EVOLUTIONS = [p for p in ALL_EXAMPLES if p.name.startswith("evolution_")]
+EXAMPLES = [p for p in ALL_EXAMPLES if p not in EVOLUTIONS]
+
+
+@pytest.mark.parametrize("path", EVOLUTIONS, ids=lambda p: p.name)
+def test_example_evolution_is_accepted(path: Path) -> None:
+    from api.routes.evolutions import EvolutionCreate
+    from service.evolution import validate_spec
+
+    raw = load_grid_file(str(path))
+    request = EvolutionCreate(**raw)
+    spec = validate_spec(request.model_dump(by_alias=True, exclude_none=True))
+    assert spec["name"] == raw["name"] and spec["generations"] == raw["generations"]
+
+
+def test_examples_include_evolutions_and_grids() -> None:
+    assert len(EVOLUTIONS) >= 2 and len(EXAMPLES) >= 4
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)

@@ -34,7 +34,10 @@ function facts(e) {
   const pairs = [
     ["state", [stateChip(e.state), e.reason ? h("span", { class: "reason" }, ` ${e.reason}`) : null]],
     ["grid", e.grid_id === null ? "–" : link(`#/grids/${e.grid_id}`, `#${e.grid_id}`)],
-    ["body", link(`#/bodies/${encodeURIComponent(e.body)}`, e.body)],
+    ["body", e.individual
+      ? link(`#/evolutions/${e.individual.evolution_id}`,
+          `${e.body} (evolution #${e.individual.evolution_id}, generation ${e.individual.generation})`)
+      : link(`#/bodies/${encodeURIComponent(e.body)}`, e.body)],
     ["controller", controllerLabel(e.controller)],
     ["learner", learnerText(e.learner)],
     ["servo", h("span", { class: "servo" }, servoText(e.servo, e.servo_options))],
