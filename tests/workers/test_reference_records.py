@@ -4,10 +4,11 @@ The reference file ``reference_records.json`` holds, for a few short experiments
 (spider and gecko, open loop and reservoir IMC, a revolve servo, learning under
 actuator noise, a saturating feedback law; 2 s trials, random search so that only the
 trial loop is under test), every record field but the wall times as exact floats
-(``float.hex``) and a hash of each checkpoint, plus noisy replays of one trial. The values are those of the control loop that
-preceded the allocation-free one (``robots.sim``, ``workers.experiment``): the file
-holds what that loop wrote under MuJoCo 4.1.0, which the allocation-free loop writes
-bit for bit too; any change to the loop must leave these values unchanged.
+(``float.hex``) and a hash of each checkpoint, plus noisy replays of one trial. The
+values are those of the control loop that preceded the allocation-free one
+(``robots.sim``, ``workers.experiment``): the file holds what that loop wrote under
+MuJoCo 4.1.0, which the allocation-free loop writes bit for bit too; any change to the
+loop must leave these values unchanged.
 
 Exact floats depend on the build of MuJoCo, torch and numpy (and the CPU's instruction
 set), so the comparison runs where those versions match the stored ones and is skipped,
