@@ -46,11 +46,11 @@ def grid(served) -> int:
 
 
 class SlowReplays:
-    """The workers' replays, stubbed: each batch reports its replays back one by one,
-    each after ``step`` seconds, once ``gate`` is open; ``fail`` makes one fail."""
+    """The workers' replays, stubbed: each batch reports its replays back one by one once
+    ``gate`` is open (each after its event in ``steps``, if given); ``fail`` makes one
+    fail."""
 
-    def __init__(self, step: float = 0.0) -> None:
-        self.step = step
+    def __init__(self) -> None:
         self.gate = threading.Event()
         self.lock = threading.Lock()
         self.running = 0
@@ -71,7 +71,6 @@ class SlowReplays:
             for k, j in enumerate(jobs, start=1):
                 if self.steps is not None:
                     assert self.steps[k - 1].wait(60)
-                time.sleep(self.step)
                 if self.fail and k == 2:
                     raise RuntimeError(self.fail)
                 out.append({"fitness": sum(j.params) - j.noise_sigma, "d_dir": 0.1, "d_dev": 0.2})
@@ -111,7 +110,6 @@ def retest_rows(n: Nursery, gid: int) -> int:
 
 def test_health_answers_while_50_retests_are_in_flight(served, grid, replays):
     n, c = served
-    replays.step = 0.01
     url = str(c.base_url)
     slowest: list[float] = []
     stop = threading.Event()
@@ -122,7 +120,7 @@ def test_health_answers_while_50_retests_are_in_flight(served, grid, replays):
                 t0 = time.monotonic()
                 assert hc.get("/health").status_code == 200
                 slowest.append(time.monotonic() - t0)
-                time.sleep(0.02)
+                stop.wait(0.02)  # pace the probes; returns at once when stopped
 
     # 50 requests at once, on one client's pool of 50 connections
     posting = httpx.Client(base_url=url, timeout=30, limits=httpx.Limits(max_connections=50))
