@@ -111,17 +111,20 @@ EXPERIMENT_SORTS = (
 )
 
 
-def _experiment_order(sort: str) -> list[Any]:
-    """ORDER BY of a sort name: the column (``-`` descending), NULLs last either way
-    (an experiment without a best fitness sorts after every one with it), then id."""
+def _sort_order(model: Any, sort: str, names: tuple[str, ...], key: str) -> list[Any]:
+    """ORDER BY of a sort name of ``names``: the column (``-`` descending), NULLs last
+    either way (an experiment without a best fitness sorts after every one with it),
+    then the unique column ``key`` (which alone needs no tie-break)."""
     name = sort.removeprefix("-")
-    if name not in EXPERIMENT_SORTS:
-        raise ValueError(f"unknown sort {sort!r}; known: {', '.join(EXPERIMENT_SORTS)}")
-    col = getattr(Experiment, name)
-    desc = sort.startswith("-")
-    if name == "id":
-        return [col.desc() if desc else col]
-    return [col.is_(None), col.desc() if desc else col, Experiment.id]
+    if name not in names:
+        raise ValueError(f"unknown sort {sort!r}; known: {', '.join(names)}")
+    col = getattr(model, name)
+    ordered = col.desc() if sort.startswith("-") else col
+    return [ordered] if name == key else [col.is_(None), ordered, getattr(model, key)]
+
+
+def _experiment_order(sort: str) -> list[Any]:
+    return _sort_order(Experiment, sort, EXPERIMENT_SORTS, "id")
 
 
 def list_experiments(
@@ -561,18 +564,6 @@ TRIAL_SORTS = ("number", *TRIAL_METRICS)
 """The orders of an experiment's trials: a column, ``-`` first for descending."""
 
 
-def _trial_order(sort: str) -> list[Any]:
-    """ORDER BY of a trial sort name: NULLs last either way, then the trial number."""
-    name = sort.removeprefix("-")
-    if name not in TRIAL_SORTS:
-        raise ValueError(f"unknown sort {sort!r}; known: {', '.join(TRIAL_SORTS)}")
-    col = getattr(Trial, name)
-    desc = sort.startswith("-")
-    if name == "number":
-        return [col.desc() if desc else col]
-    return [col.is_(None), col.desc() if desc else col, Trial.number]
-
-
 def trial_rows(
     session: Session, experiment_id: int, *, offset: int = 0, limit: int | None = None,
     sort: str = "number",
@@ -581,7 +572,7 @@ def trial_rows(
     dicts (``params`` as a float list)."""
     cols = [Trial.number, Trial.params, *(getattr(Trial, k) for k in TRIAL_METRICS), Trial.extra]
     q = (select(*cols).where(Trial.experiment_id == experiment_id)
-         .order_by(*_trial_order(sort)))
+         .order_by(*_sort_order(Trial, sort, TRIAL_SORTS, "number")))
     if offset:
         q = q.offset(offset)
     if limit is not None:

@@ -418,6 +418,18 @@ def trial_gait(media_dir: Path, replay: TrialReplay, wait: float = SYNC_WAIT,
 # ------------------------------------------------------------------- the database
 
 
+def _experiment_and_trial(s: Any, experiment_id: int, number: int) -> tuple[Any, Trial]:
+    """The experiment and its trial ``number``, or NotFound saying which is missing."""
+    exp = store.get_experiment(s, experiment_id)
+    if exp is None:
+        raise NotFound(f"no experiment {experiment_id}")
+    trial = s.get(Trial, (experiment_id, number))
+    if trial is None:
+        raise NotFound(f"experiment {experiment_id} has no trial {number} "
+                       f"({exp.trials_done} done)")
+    return exp, trial
+
+
 def trial_info(db: Database, experiment_id: int, number: int) -> dict[str, Any]:
     """One trial as stored, its parameters by name (``Body.parameter_names``: the
     names the exports use), and the experiment's target direction.
@@ -428,13 +440,7 @@ def trial_info(db: Database, experiment_id: int, number: int) -> dict[str, Any]:
     from service.exports import parameter_names
 
     with db.session(write=False) as s:
-        exp = store.get_experiment(s, experiment_id)
-        if exp is None:
-            raise NotFound(f"no experiment {experiment_id}")
-        trial = s.get(Trial, (experiment_id, number))
-        if trial is None:
-            raise NotFound(f"experiment {experiment_id} has no trial {number} "
-                           f"({exp.trials_done} done)")
+        exp, trial = _experiment_and_trial(s, experiment_id, number)
         params = unpack_params(trial.params)
         names = parameter_names(exp.body, exp.body_yaml)
         if len(names) != len(params):
@@ -460,13 +466,7 @@ def trial_replay(db: Database, experiment_id: int, number: int) -> TrialReplay:
     from workers.controllers import is_imc
 
     with db.session(write=False) as s:
-        exp = store.get_experiment(s, experiment_id)
-        if exp is None:
-            raise NotFound(f"no experiment {experiment_id}")
-        trial = s.get(Trial, (experiment_id, number))
-        if trial is None:
-            raise NotFound(f"experiment {experiment_id} has no trial {number} "
-                           f"({exp.trials_done} done)")
+        exp, trial = _experiment_and_trial(s, experiment_id, number)
         spec = experiment_spec(exp)
         params = unpack_params(trial.params)
         if not is_imc(exp.controller):
