@@ -147,3 +147,77 @@ def test_candidates_are_sobol_the_best_points_and_shells_around_them() -> None:
     again = search.candidates(3, 7, 4, x, y).numpy()
     assert again.tobytes() == cand.tobytes()
     assert not np.array_equal(search.candidates(3, 7, 5, x, y).numpy(), cand)
+
+
+# ------------------------------------------------------------ the fast search's parts
+
+
+def _fitted_ucb(n: int, d: int, seed: int, variance: float = 1.0) -> tuple[UCB, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(size=(n, d))
+    y = 5.0 * np.sin(3.0 * x).sum(axis=1) + rng.normal(0.0, 0.5, n)
+    opts = BOOptions(variance=variance)
+    return UCB(GPPosterior(build_gp(torch.from_numpy(x), torch.from_numpy(y), opts)),
+               opts.beta), x
+
+
+@pytest.mark.parametrize("variance", [1.0, 2.5])
+def test_the_written_out_gradient_equals_autograd(variance: float) -> None:
+    ucb, x = _fitted_ucb(80, 6, 0, variance)
+    rng = np.random.default_rng(1)
+    # random points, one on an observed point (r = 0) and one on the box's corner
+    c = np.vstack([rng.uniform(size=(6, 6)), x[3], np.zeros(6)])
+    ct = torch.from_numpy(c).requires_grad_(True)
+    value = ucb(ct)
+    (grad,) = torch.autograd.grad(value.sum(), ct)
+    mine, my_grad = ucb.value_and_grad(c)
+    np.testing.assert_allclose(mine, value.detach().numpy(), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(my_grad, grad.numpy(), rtol=1e-7, atol=1e-9)
+
+
+def test_the_sweep_distances_equal_gpytorchs_kernel() -> None:
+    ucb, x = _fitted_ucb(50, 5, 2, variance=1.7)
+    post = ucb.posterior
+    c = torch.from_numpy(np.random.default_rng(3).uniform(size=(40, 5)))
+    with torch.no_grad():
+        theirs = post.model.covar_module(c, post.x).to_dense()
+    torch.testing.assert_close(post.cross_batch(c), theirs, atol=1e-9, rtol=1e-9)
+
+
+@pytest.mark.parametrize(("n", "k"), [(300, 16), (120, 1), (20, 4)])
+def test_top_finds_the_best_candidates_of_the_full_sweep(n: int, k: int) -> None:
+    ucb, x = _fitted_ucb(n, 18, 4)
+    search = SweepAndRefine()
+    cand = search.candidates(18, 0, n + 1, x, ucb.posterior.model.train_targets.numpy())
+    full = ucb.batch(cand)
+    top, values = ucb.top(cand, k)
+    expected = torch.argsort(full, descending=True, stable=True)[:k]
+    assert top.tolist() == expected.tolist()
+    computed = ~torch.isnan(values)
+    torch.testing.assert_close(values[computed], full[computed], atol=1e-10, rtol=1e-12)
+    if n >= 120:  # the bound rules most candidates out
+        assert int(computed.sum()) < len(cand) // 4
+
+
+def test_top_keeps_ties_in_index_order() -> None:
+    ucb, x = _fitted_ucb(100, 18, 5)
+    same = torch.full((200, 18), 0.5, dtype=torch.float64)  # 200 equal candidates
+    top, _ = ucb.top(same, 8)
+    assert top.tolist() == list(range(8))
+
+
+def test_the_fast_and_the_autograd_search_propose_the_same_point() -> None:
+    ucb, x = _fitted_ucb(200, 18, 6)
+    search = SweepAndRefine()
+    cand = search.candidates(18, 0, 201, x, ucb.posterior.model.train_targets.numpy())
+
+    class Slow:  # the same UCB without top and value_and_grad
+        def __call__(self, c: torch.Tensor) -> torch.Tensor:
+            return ucb(c)
+
+        def batch(self, c: torch.Tensor) -> torch.Tensor:
+            return ucb.batch(c)
+
+    fast, slow = search.maximise(ucb, cand), search.maximise(Slow(), cand)
+    assert fast.value == pytest.approx(slow.value, rel=1e-9)
+    np.testing.assert_allclose(fast.x, slow.x, atol=1e-5)

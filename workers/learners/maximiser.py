@@ -11,7 +11,7 @@ comes from the trial's own streams (the experiment's seed and the trial number).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import torch
@@ -34,6 +34,21 @@ class Acquisition(Protocol):
         ...
 
 
+@runtime_checkable
+class FastAcquisition(Acquisition, Protocol):
+    """An acquisition that also finds its best candidates and writes out its gradient
+    (:class:`~workers.learners.acquisition.UCB`), so the search needs no autograd."""
+
+    def top(self, c: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(indices of the best k of (m, d) points, best first; values (m,), NaN
+        where a candidate was ruled out without its value)``."""
+        ...
+
+    def value_and_grad(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Values ``(m,)`` and gradients ``(m, d)`` at ``(m, d)`` points (numpy)."""
+        ...
+
+
 class SearchOptions(Protocol):
     """The search's options (:class:`~workers.learners.bo_options.BOOptions` has them)."""
 
@@ -53,7 +68,8 @@ class Maximum:
         x: ``(d,)`` the best point, in [0, 1]^d.
         value: the acquisition there.
         candidates: ``(m, d)`` the swept candidates.
-        values: ``(m,)`` the acquisition at each candidate.
+        values: ``(m,)`` the acquisition at each candidate (NaN where a
+            :class:`FastAcquisition` ruled one out without computing it).
     """
 
     x: np.ndarray
@@ -124,11 +140,15 @@ class SweepAndRefine:
     def maximise(self, acq: Acquisition, candidates: torch.Tensor) -> Maximum:
         """The best point of ``acq`` among ``candidates`` and the refinements of the best
         ``n_starts`` of them."""
-        values = acq.batch(candidates)
-        best_i = int(torch.argmax(values))
+        k = max(1, self.n_starts)
+        if isinstance(acq, FastAcquisition):
+            top, values = acq.top(candidates, k)
+        else:
+            values = acq.batch(candidates)
+            top = torch.argsort(values, descending=True, stable=True)[:k]
+        best_i = int(top[0])
         best_x, best_v = candidates[best_i].numpy().copy(), float(values[best_i])
         if self.n_starts and self.refine_steps:
-            top = torch.argsort(values, descending=True)[: self.n_starts]
             z, v = refine(acq, candidates[top].numpy(), self.refine_steps)
             i = int(np.argmax(v))
             if v[i] > best_v:
@@ -143,7 +163,8 @@ def refine(acq: Acquisition, starts: np.ndarray,
 
     The starts are refined together, as one problem in ``m * d`` variables whose
     objective is the sum of their values (the terms are independent, so its maximum is
-    every start's local maximum) at one batched, autograd evaluation per step.
+    every start's local maximum) at one batched evaluation per step: the gradient
+    written out where the acquisition gives it (:class:`FastAcquisition`), else autograd.
 
     Returns:
         ``(points (m, d), value at each (m,))``; no point is worse than its start.
@@ -151,13 +172,18 @@ def refine(acq: Acquisition, starts: np.ndarray,
     starts = np.atleast_2d(np.asarray(starts, dtype=np.float64))
     m, d = starts.shape
 
+    def negative_written_out(z: np.ndarray) -> tuple[float, np.ndarray]:
+        v, g = acq.value_and_grad(z.reshape(m, d))
+        return -float(v.sum()), -g.reshape(-1)
+
     def negative(z: np.ndarray) -> tuple[float, np.ndarray]:
         zt = torch.from_numpy(z).reshape(m, d).requires_grad_(True)
         v = acq(zt).sum()
         (g,) = torch.autograd.grad(v, zt)
         return -float(v.detach()), -g.numpy().reshape(-1).astype(np.float64)
 
-    res = minimize(negative, starts.reshape(-1), jac=True, method="L-BFGS-B",
+    objective = negative_written_out if isinstance(acq, FastAcquisition) else negative
+    res = minimize(objective, starts.reshape(-1), jac=True, method="L-BFGS-B",
                    bounds=[(0.0, 1.0)] * (m * d), options={"maxiter": int(iterations)})
     with torch.no_grad():
         z = np.clip(res.x.reshape(m, d), 0.0, 1.0)
