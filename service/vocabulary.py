@@ -13,13 +13,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from robots.names import SERVO_MODELS, THESIS_BODIES
+from robots.names import PHYSICS_NAMES, SERVO_MODELS, THESIS_BODIES
 from workers.names import CONTROLLERS, LEARNERS
 
-__all__ = ["CONTROLLERS", "LEARNERS", "LEARNER_LABELS", "LIMITS", "RUNS", "SEED", "SERVOS",
-           "THESIS_BODIES", "TRIALS", "TRIAL_SECONDS", "Limit"]
+__all__ = ["CONTROLLERS", "LEARNERS", "LEARNER_LABELS", "LIMITS", "PHYSICS_PRESETS", "RUNS",
+           "SEED", "SERVOS", "THESIS_BODIES", "TRIALS", "TRIAL_SECONDS", "Limit"]
 
 SERVOS = SERVO_MODELS
+PHYSICS_PRESETS = PHYSICS_NAMES
 #: What each learner is, in the words the dashboard's legends use.
 LEARNER_LABELS = {"bo": "Bayesian optimisation", "random": "random search",
                   "local": "local search, (1+1)-ES"}

@@ -48,6 +48,9 @@ def register(subs: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="the grid's seed")
     p.add_argument("--servo", default="position",
                    help="servo model: position or revolve (the thesis' simulator)")
+    p.add_argument("--physics", default="thesis", choices=vocabulary.PHYSICS_PRESETS,
+                   help="physics preset: thesis (0.005 s steps) or fast (12 steps per "
+                        "control period; docs/reproduce.md checks its conclusions)")
     p.add_argument("--sigma", type=float, default=0.05, help="retest noise, 0..1")
     p.add_argument("--repeats", type=int, default=5,
                    help="noise streams per retested trial, 1-50")
@@ -71,10 +74,12 @@ def grid_request(args: argparse.Namespace) -> dict[str, Any]:
         f"reproduce b{len(args.bodies)} c{len(args.controllers)} r{args.runs} "
         f"t{args.trials}x{args.trial_seconds:g}s seed{args.seed}"
         + ("" if args.servo == "position" else f" servo {args.servo}")
+        + ("" if args.physics == "thesis" else f" physics {args.physics}")
     )
     return {"name": name, "bodies": args.bodies, "controllers": args.controllers,
             "learners": args.learners, "runs": args.runs, "trials": args.trials,
-            "trial_seconds": args.trial_seconds, "seed": args.seed, "servo": args.servo}
+            "trial_seconds": args.trial_seconds, "seed": args.seed, "servo": args.servo,
+            "physics": args.physics}
 
 
 def retest_controllers(stats: dict[str, Any], controllers: list[str], everyone: bool) -> list[str]:

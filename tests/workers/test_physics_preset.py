@@ -76,3 +76,9 @@ def test_a_short_fast_experiment_runs_on_its_own_timestep() -> None:
     # same seed, same gaits: only the physics differs, so the outcomes do
     assert [r.params for r in fast] == [r.params for r in thesis]
     assert [r.fitness for r in fast] != [r.fitness for r in thesis]
+
+
+def test_the_names_the_clients_list_are_the_presets() -> None:
+    from robots.names import PHYSICS_NAMES
+
+    assert PHYSICS_NAMES == tuple(PHYSICS_PRESETS)

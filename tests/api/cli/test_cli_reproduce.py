@@ -56,7 +56,7 @@ def test_the_baselines_are_never_the_better_imc() -> None:
 def test_bad_settings_are_refused(field: str, value: float) -> None:
     args = argparse.Namespace(runs=1, trials=1, trial_seconds=1.0, sigma=0.05, seed=0,
                               bodies=["spider"], controllers=ALL, learners=["bo"], name=None,
-                              repeats=5, servo="position")
+                              repeats=5, servo="position", physics="thesis")
     setattr(args, field, value)
     with pytest.raises(UsageError):
         grid_request(args)
@@ -83,3 +83,21 @@ def test_reproduce_a_tiny_grid_writes_the_report(tmp_path: Path, monkeypatch, ca
     # run again: the grid is found by its name and not submitted twice
     assert main(argv) == 0
     assert "found: resuming it" in capsys.readouterr().out
+
+
+def test_reproduce_runs_the_fast_physics_grid_under_its_own_name() -> None:
+    from api.cli import build_parser
+
+    thesis = grid_request(build_parser().parse_args(["reproduce"]))
+    fast = grid_request(build_parser().parse_args(["reproduce", "--physics", "fast"]))
+    assert (thesis["physics"], fast["physics"]) == ("thesis", "fast")
+    assert fast["name"] == thesis["name"] + " physics fast"  # a rerun finds the right grid
+
+
+
+def test_an_unknown_physics_preset_is_one_line_and_exit_2(capsys) -> None:
+    from api.cli import main
+
+    assert main(["reproduce", "--physics", "quick"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--physics" in err[0] and "'fast'" in err[0], err
