@@ -31,8 +31,10 @@ step is a fixed, short list of calls on preallocated float64 tensors:
   (``torch._fused_adam_``, what ``torch.optim.Adam(fused=True)`` calls), with
   ``torch.optim.Adam``'s functional form as the fallback where that kernel is missing;
 - inputs and outputs cross between numpy and torch by copies into and out of
-  tensor-owned memory (``Tensor.numpy()`` views); the per-trial statistics are summed
-  in a tensor and read once per trial.
+  tensor-owned memory (``Tensor.numpy()`` views); the step's three error vectors
+  (forward model, "no change" predictor, feedback error) are one subtraction of two
+  stacked buffers filled by those copies; the per-trial statistics are summed in a
+  tensor and read once per trial.
 
 It agrees with the ``nn.Module`` + autograd reference in
 :mod:`workers.controllers.imc_torch` to about 1e-12 over 2 trials (tested to 1e-6).
@@ -216,23 +218,29 @@ class IMCController:
             self._xi = _zeros(4 * k)  # inverse input [y, r + e_fb]
             self._xf = _zeros(3 * k)  # forward input [y, u]
             self._r = _zeros(k2)
-            self._yn = _zeros(k2)
+            # The three errors of a step are one subtraction, _errors = _minuend -
+            # _subtrahend, rows: y_pred(t+1) - y(t+1) (the forward model's output error,
+            # g_f; row 0 of _minuend is the forward model's output buffer), y(t+1) - y(t)
+            # (the "no change" predictor's error), phi(t+1) - phi_ref(t+1) (g_u, the
+            # first k columns).
+            self._minuend = torch.zeros(3, k2, dtype=_F64)
+            self._subtrahend = torch.zeros(3, k2, dtype=_F64)
+            self._errors = torch.zeros(3, k2, dtype=_F64)
             inv_out = _zeros(k) if config.residual else self._xf[k2:]
             self.inv = _Net("inv", self.slots, self._p, self._g, self._xi, inv_out)
-            self.fwd = _Net("fwd", self.slots, self._p, self._g, self._xf, _zeros(k2))
+            self.fwd = _Net("fwd", self.slots, self._p, self._g, self._xf, self._minuend[0])
             self._xi_y, self._xi_r = self._xi[:k2], self._xi[k2:]
             self._xf_y, self._u = self._xf[:k2], self._xf[k2:]
-            self._r_k, self._yn_k = self._r[:k], self._yn[:k]
+            self._r_k = self._r[:k]
             self._unclipped = torch.ones(k, dtype=_F64)
             self._abs_u = _zeros(k)
-            self._g_u = _zeros(k)
-            # Row 0: y_pred(t+1) - y(t+1) (the forward model's output error, g_f);
-            # row 1: y(t+1) - y(t) (the "no change" predictor's error).
-            self._diffs = torch.zeros(2, k2, dtype=_F64)
-            self._g_f = self._diffs[0]
+            self._g_f, self._diffs = self._errors[0], self._errors[:2]
+            self._g_u = self._errors[2, :k]
+            self._abs_diffs = torch.zeros(2, k2, dtype=_F64)
             self._err_sums = torch.zeros(2, k2, dtype=_F64)
         self._xi_np, self._xf_np = self._xi.numpy(), self._xf.numpy()
-        self._r_np, self._yn_np = self._r.numpy(), self._yn.numpy()
+        self._r_np = self._r.numpy()
+        self._minuend_np, self._subtrahend_np = self._minuend.numpy(), self._subtrahend.numpy()
         self._u_np = self._u.numpy()
         self.reset_trial()
 
@@ -295,17 +303,20 @@ class IMCController:
             r_next: ``(2k,)`` the reference passed to :meth:`command`.
         """
         c = self.config
-        self._yn_np[:] = y_next
-        self._r_np[:] = r_next
+        k, a, b = self.k, self._minuend_np, self._subtrahend_np
+        a[1] = y_next
+        a[2, :k] = y_next[:k]
+        b[0] = y_next
+        b[1] = self._xf_np[: 2 * k]
+        b[2, :k] = r_next[:k]
         with torch.inference_mode():
-            torch.sub(self.fwd.out, self._yn, out=self._g_f)
-            torch.sub(self._yn, self._xf_y, out=self._diffs[1])
-            g_u = torch.sub(self._yn_k, self._r_k, out=self._g_u)
+            torch.sub(self._minuend, self._subtrahend, out=self._errors)
+            g_u = self._g_u
             if c.residual:
                 g_u.mul_(self._unclipped)  # a clipped command cannot be corrected further
             self.fwd.backward(self._g_f, self._output_only)
             self.inv.backward(g_u, self._output_only)
-            self._err_sums.add_(self._diffs.abs_())
+            self._err_sums.add_(torch.abs(self._diffs, out=self._abs_diffs))
             if self._fused_adam:
                 self._step.add_(1.0)
                 torch._fused_adam_(*self._adam_lists, lr=c.lr, beta1=c.beta1, beta2=c.beta2,
