@@ -122,6 +122,17 @@ def one_experiment(args: tuple) -> dict:
             "checkpoint_bytes": ckpt_bytes}
 
 
+def warm_up() -> None:
+    """One GP-UCB step on made-up data, so the first experiment timed does not pay for
+    BoTorch's imports and first calls (a worker pays them once, at its warm-up)."""
+    import numpy as np
+
+    from workers.learners.bo import BOLearner
+
+    rng = np.random.default_rng(0)
+    BOLearner(18, 0).propose(61, rng.uniform(size=(60, 18)), rng.uniform(size=60))
+
+
 def _table(results: list[dict]) -> None:
     cols = ("overhead_factor", "remainder_factor", "wall_total", "wall_mujoco",
             "wall_controller", "wall_learner", "wall_remainder", "remainder_loop",
@@ -165,6 +176,7 @@ def main() -> None:
           f"torch {torch.__version__}, {time.strftime('%Y-%m-%d %H:%M')}, "
           f"workers from {workers.__file__}")
     if not a.science:
+        warm_up()
         results = []
         for _ in range(a.repeat):
             for controller in a.controller.split(","):
