@@ -44,6 +44,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--db", required=True, help="the SQLite file")
     ap.add_argument("--grid", required=True, help="the grid's name or id")
+    ap.add_argument("--running", action="store_true",
+                    help="the grid's service is running now: its running experiments run "
+                         "until now (without it they end at the grid's last start or finish, "
+                         "which is right for a stopped service to within one experiment)")
     ap.add_argument("--projected", action="store_true",
                     help="also project the remaining trials at the measured rates")
     a = ap.parse_args()
@@ -61,7 +65,8 @@ def main() -> None:
     for e in exps:
         by_state[e[3]] += 1
     print("  states: " + ", ".join(f"{k} {v}" for k, v in sorted(by_state.items())))
-    now = datetime.now()
+    stamps = [_t(x) for e in exps for x in (e[6], e[7]) if x is not None]
+    now = datetime.now() if a.running or not stamps else max(stamps)
     intervals = []
     for e in exps:
         start, end = _t(e[6]), _t(e[7])
