@@ -183,20 +183,21 @@ def run_trial(
     t1 = clock()
     t_phys += t1 - t0
     ctrl.reset_trial()
-    for t, r in enumerate(ref):
-        t0 = clock()
-        u = command(y, r)
-        t1 = clock()
-        step(u)
-        read(angles, speeds, HINGE_RANGE, HINGE_MAX_SPEED)
-        t2 = clock()
-        if on_step is not None:
-            on_step(sim)
-        observe(y, r)
-        t3 = clock()
-        t_ctrl += (t1 - t0) + (t3 - t2)
-        t_phys += t2 - t1
-        log(t, u)
+    with ctrl.trial_scope():
+        for t, r in enumerate(ref):
+            t0 = clock()
+            u = command(y, r)
+            t1 = clock()
+            step(u)
+            read(angles, speeds, HINGE_RANGE, HINGE_MAX_SPEED)
+            t2 = clock()
+            if on_step is not None:
+                on_step(sim)
+            observe(y, r)
+            t3 = clock()
+            t_ctrl += (t1 - t0) + (t3 - t2)
+            t_phys += t2 - t1
+            log(t, u)
     t0 = clock()
     outcome = sim.outcome(ctx.spec.target_direction)
     t_phys += clock() - t0

@@ -60,8 +60,10 @@ def test_open_loop_commands_next_reference():
 @pytest.mark.parametrize(("variant", "extra", "trials", "steps"), [
     ("vanilla", {}, 2, 240), ("reservoir", {}, 2, 240), ("vanilla", {"feedback": False}, 2, 240),
     # N(0, 1) init saturates tanh; Adam then turns rounding-level gradients into full
-    # steps, so the two may part after a few hundred steps (see docs/imc.md): one trial.
-    ("reservoir", {"init": "thesis"}, 1, 240), ("vanilla", {"init": "thesis"}, 1, 240),
+    # steps, so the two part after a few hundred steps (see docs/imc.md), when depends on
+    # the CPU's BLAS kernels (on an AVX-512 EPYC the reservoir's Adam moments pass 1e-6
+    # at about step 235, 1e-15 apart at step 120): 120 steps of one trial.
+    ("reservoir", {"init": "thesis"}, 1, 120), ("vanilla", {"init": "thesis"}, 1, 120),
     ("vanilla", {"residual": True, "lr": 0.001}, 2, 240),
     ("reservoir", {"residual": True, "lr": 0.001}, 2, 240),
     ("reservoir", {"residual": True, "feedback": False, "weight_decay": 0.0}, 2, 240),

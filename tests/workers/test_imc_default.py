@@ -140,3 +140,24 @@ def test_an_unknown_implementation_is_refused_by_the_spec():
                        match=r"controller_options.impl must be one of \('fast', 'torch'\)"):
         ExperimentSpec(body="spider", controller="imc_vanilla",
                        controller_options={"impl": "numpy"}).validate()
+
+
+@pytest.mark.parametrize("variant", ["vanilla", "reservoir"])
+def test_the_trial_scope_changes_no_result(variant):
+    # A trial's loop runs inside the controller's scope (inference mode, entered once);
+    # called outside it, command and observe enter it themselves: the same arithmetic.
+    k = 4
+    made = [IMCController(k, IMCConfig(variant=variant), np.random.default_rng(3))
+            for _ in range(2)]
+    inside, outside = made
+    assert not torch.is_inference_mode_enabled()
+    rng = np.random.default_rng(4)
+    ys, rs = rng.uniform(-1, 1, (30, 2 * k)), rng.uniform(-1, 1, (30, 2 * k))
+    with inside.trial_scope():
+        assert torch.is_inference_mode_enabled()
+        a = [(inside.command(y, r), inside.observe(y, r))[0] for y, r in zip(ys, rs, strict=True)]
+    b = [(outside.command(y, r), outside.observe(y, r))[0] for y, r in zip(ys, rs, strict=True)]
+    np.testing.assert_array_equal(np.array(a), np.array(b))
+    np.testing.assert_array_equal(inside.params, outside.params)
+    assert inside.prediction_error() == outside.prediction_error() > 0.0
+    assert inside.step_count == outside.step_count == 30

@@ -4,16 +4,17 @@ The reference file ``reference_records.json`` holds, for a few short experiments
 (spider and gecko, open loop and reservoir IMC, a revolve servo, learning under
 actuator noise, a saturating feedback law; 2 s trials, random search so that only the
 trial loop is under test), every record field but the wall times as exact floats
-(``float.hex``) and a hash of each checkpoint, plus noisy replays of one trial. The
-values are those of the control loop that preceded the allocation-free one
-(``robots.sim``, ``workers.experiment``): the file holds what that loop wrote under
-MuJoCo 4.1.0, which the allocation-free loop writes bit for bit too; any change to the
-loop must leave these values unchanged.
+(``float.hex``) and a hash of each checkpoint, plus noisy replays of one trial. Any
+change to the control loop or the controllers must leave these values unchanged.
 
-Exact floats depend on the build of MuJoCo, torch and numpy (and the CPU's instruction
-set), so the comparison runs where those versions match the stored ones and is skipped,
-saying why, elsewhere. To write the file again (only when a change of the results is
-intended): ``.venv/bin/python -m tests.workers.test_reference_records --write``.
+Exact floats depend on the build of MuJoCo, torch and numpy and on the instruction set
+torch's kernels use (``torch.backends.cpu.get_cpu_capability()``: an IMC's parameters
+after one trial differ in the last bits between AVX2 and AVX-512 kernels), so the file
+holds one reference per such environment and the comparison runs where one matches,
+and is skipped, saying why, elsewhere. To add or rewrite this environment's reference
+(only when a change of the results is intended, or for a new environment, from a
+commit whose results are trusted): ``.venv/bin/python -m tests.workers.test_reference_records
+--write``.
 """
 
 from __future__ import annotations
@@ -46,8 +47,11 @@ REPLAY_FLOATS = FLOATS + ("applied_noise_std", "applied_noise_mean")
 
 
 def _versions() -> dict[str, str]:
+    import torch
+
     return {"mujoco": metadata.version("mujoco"), "torch": metadata.version("torch"),
-            "numpy": metadata.version("numpy"), "machine": platform.machine()}
+            "numpy": metadata.version("numpy"), "machine": platform.machine(),
+            "cpu_capability": torch.backends.cpu.get_cpu_capability()}
 
 
 def _hex(v: float | None) -> str | None:
@@ -96,15 +100,17 @@ def compute() -> dict[str, Any]:
     return out
 
 
-def _stored() -> dict[str, Any]:
-    return json.loads(REFERENCE.read_text())
+def _stored() -> list[dict[str, Any]]:
+    return json.loads(REFERENCE.read_text())["references"]
 
 
 def test_records_equal_the_stored_reference() -> None:
-    stored = _stored()
     here = _versions()
-    if stored["versions"] != here:
-        pytest.skip(f"reference written with {stored['versions']}, this is {here}")
+    matching = [ref for ref in _stored() if ref["versions"] == here]
+    if not matching:
+        written = [ref["versions"] for ref in _stored()]
+        pytest.skip(f"references written with {written}, this is {here}")
+    stored = matching[0]
     now = compute()
     assert sorted(now) == sorted(stored["cases"])
     for key, want in stored["cases"].items():
@@ -115,9 +121,16 @@ def test_records_equal_the_stored_reference() -> None:
             assert g == w, f"{key} replay {i}"
 
 
+def write() -> None:
+    """Store this environment's reference, replacing an earlier one of the same."""
+    here = _versions()
+    kept = [ref for ref in _stored() if ref["versions"] != here] if REFERENCE.exists() else []
+    refs = [*kept, {"versions": here, "cases": compute()}]
+    REFERENCE.write_text(json.dumps({"references": refs}, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {REFERENCE} ({len(refs)} references)")
+
+
 if __name__ == "__main__":
     if sys.argv[1:] != ["--write"]:
         sys.exit("usage: python -m tests.workers.test_reference_records --write")
-    REFERENCE.write_text(json.dumps({"versions": _versions(), "cases": compute()},
-                                    indent=1, sort_keys=True) + "\n")
-    print(f"wrote {REFERENCE}")
+    write()

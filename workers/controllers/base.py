@@ -10,6 +10,7 @@ belongs to a single trial (the previous prediction, per-trial statistics).
 
 from __future__ import annotations
 
+from contextlib import AbstractContextManager, nullcontext
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -24,6 +25,9 @@ class Controller(Protocol):
 
     def reset_trial(self) -> None:
         """Start a new trial: forget the previous step's prediction and the statistics."""
+
+    def trial_scope(self) -> AbstractContextManager:
+        """The context a trial's control loop runs in (set up once, not per step)."""
 
     def command(self, y: np.ndarray, r_next: np.ndarray) -> np.ndarray:
         """Compute the servo command.
@@ -56,6 +60,10 @@ class Controller(Protocol):
 
 class FixedLaw:
     """A controller that learns nothing: no forward model, no checkpoint state."""
+
+    def trial_scope(self) -> AbstractContextManager:
+        """Nothing to set up around a trial."""
+        return nullcontext()
 
     def observe(self, y_next: np.ndarray, r_next: np.ndarray) -> None:
         """A fixed law does not learn."""

@@ -26,15 +26,17 @@ step is a fixed, short list of calls on preallocated float64 tensors:
   its own buffer, and the gradient is written by hand into the gradient views
   (``tanh_backward``, ``outer``, ``mv`` with the transposed weight,
   ``threshold_backward``), so autograd builds no graph (everything runs under
-  ``torch.inference_mode``);
+  ``torch.inference_mode``, which a trial's loop enters once through
+  :meth:`IMCController.trial_scope`);
 - the learned prefix takes one step of torch's fused Adam kernel
   (``torch._fused_adam_``, what ``torch.optim.Adam(fused=True)`` calls), with
   ``torch.optim.Adam``'s functional form as the fallback where that kernel is missing;
 - inputs and outputs cross between numpy and torch by copies into and out of
-  tensor-owned memory (``Tensor.numpy()`` views); the step's three error vectors
-  (forward model, "no change" predictor, feedback error) are one subtraction of two
-  stacked buffers filled by those copies; the per-trial statistics are summed in a
-  tensor and read once per trial.
+  tensor-owned memory (``Tensor.numpy()`` views); what is only assembled from them
+  there (the inverse model's input ``r + e_fb``, the step's three error vectors, the
+  per-trial sums of |error|) is numpy arithmetic on those views, a third of a torch
+  call's cost each (elementwise subtraction, addition and absolute value, the same
+  float64 results); the per-trial sums are read once per trial.
 
 It agrees with the ``nn.Module`` + autograd reference in
 :mod:`workers.controllers.imc_torch` to about 1e-12 over 2 trials (tested to 1e-6).
@@ -212,6 +214,7 @@ class IMCController:
             self._m = _zeros(n)
             self._v = _zeros(n)
             self._step = torch.zeros((), dtype=_F64)
+            self._one = torch.ones((), dtype=_F64)
             self._adam_lists = ([self._p[:n]], [self._g[:n]], [self._m], [self._v], [],
                                 [self._step])
             # Inputs are copied into these (through their numpy views) each step.
@@ -229,12 +232,11 @@ class IMCController:
             inv_out = _zeros(k) if config.residual else self._xf[k2:]
             self.inv = _Net("inv", self.slots, self._p, self._g, self._xi, inv_out)
             self.fwd = _Net("fwd", self.slots, self._p, self._g, self._xf, self._minuend[0])
-            self._xi_y, self._xi_r = self._xi[:k2], self._xi[k2:]
             self._xf_y, self._u = self._xf[:k2], self._xf[k2:]
             self._r_k = self._r[:k]
             self._unclipped = torch.ones(k, dtype=_F64)
             self._abs_u = _zeros(k)
-            self._g_f, self._diffs = self._errors[0], self._errors[:2]
+            self._g_f = self._errors[0]
             self._g_u = self._errors[2, :k]
             self._abs_diffs = torch.zeros(2, k2, dtype=_F64)
             self._err_sums = torch.zeros(2, k2, dtype=_F64)
@@ -242,6 +244,10 @@ class IMCController:
         self._r_np = self._r.numpy()
         self._minuend_np, self._subtrahend_np = self._minuend.numpy(), self._subtrahend.numpy()
         self._u_np = self._u.numpy()
+        self._pred_np, self._xi_r_np = self._minuend_np[0], self._xi_np[k2:]
+        self._errors_np = self._errors.numpy()
+        self._diffs_np = self._errors_np[:2]
+        self._abs_diffs_np, self._err_sums_np = self._abs_diffs.numpy(), self._err_sums.numpy()
         self.reset_trial()
 
     @property
@@ -266,6 +272,16 @@ class IMCController:
         with torch.inference_mode():
             self._err_sums.zero_()
 
+    def trial_scope(self) -> torch.inference_mode:
+        """The context a trial's loop runs in: torch's inference mode, entered once.
+
+        Every buffer is an inference tensor, which torch changes in place only in that
+        mode; entering it once per trial instead of twice per control step saves about
+        3 us a step. :meth:`command` and :meth:`observe` enter it themselves when
+        called outside it.
+        """
+        return torch.inference_mode()
+
     def command(self, y: np.ndarray, r_next: np.ndarray) -> np.ndarray:
         """``u = inv([y, r_next + e_fb])`` and the forward prediction of the next state.
 
@@ -276,22 +292,28 @@ class IMCController:
         Returns:
             ``(k,)`` command in [-1, 1] (a new array).
         """
+        if torch.is_inference_mode_enabled():
+            return self._command(y, r_next)
+        with torch.inference_mode():
+            return self._command(y, r_next)
+
+    def _command(self, y: np.ndarray, r_next: np.ndarray) -> np.ndarray:
         k2 = 2 * self.k
         self._xi_np[:k2] = y
         self._xf_np[:k2] = y
-        self._r_np[:] = r_next
-        with torch.inference_mode():
-            if self._have_pred and self.config.feedback:
-                # fwd.out still holds y_pred(t), made at the previous step.
-                torch.sub(self.fwd.out, self._xi_y, out=self._xi_r).add_(self._r)
-            else:
-                self._xi_r.copy_(self._r)
-            self.inv.forward()  # writes u into the forward input unless residual
-            if self.config.residual:
-                u = torch.add(self._r_k, self.inv.out, out=self._u)
-                torch.lt(torch.abs(u, out=self._abs_u), 1.0, out=self._unclipped)
-                u.clamp_(-1.0, 1.0)
-            self.fwd.forward()
+        if self._have_pred and self.config.feedback:
+            # The forward output still holds y_pred(t), made at the previous step.
+            np.subtract(self._pred_np, y, out=self._xi_r_np)
+            np.add(self._xi_r_np, r_next, out=self._xi_r_np)
+        else:
+            self._xi_r_np[:] = r_next
+        self.inv.forward()  # writes u into the forward input unless residual
+        if self.config.residual:
+            self._r_np[:] = r_next
+            u = torch.add(self._r_k, self.inv.out, out=self._u)
+            torch.lt(torch.abs(u, out=self._abs_u), 1.0, out=self._unclipped)
+            u.clamp_(-1.0, 1.0)
+        self.fwd.forward()
         self._have_pred = True
         return self._u_np.copy()
 
@@ -302,6 +324,13 @@ class IMCController:
             y_next: ``(2k,)`` normalised state after the command.
             r_next: ``(2k,)`` the reference passed to :meth:`command`.
         """
+        if torch.is_inference_mode_enabled():
+            self._observe(y_next, r_next)
+        else:
+            with torch.inference_mode():
+                self._observe(y_next, r_next)
+
+    def _observe(self, y_next: np.ndarray, r_next: np.ndarray) -> None:
         c = self.config
         k, a, b = self.k, self._minuend_np, self._subtrahend_np
         a[1] = y_next
@@ -309,21 +338,22 @@ class IMCController:
         b[0] = y_next
         b[1] = self._xf_np[: 2 * k]
         b[2, :k] = r_next[:k]
-        with torch.inference_mode():
-            torch.sub(self._minuend, self._subtrahend, out=self._errors)
-            g_u = self._g_u
-            if c.residual:
-                g_u.mul_(self._unclipped)  # a clipped command cannot be corrected further
-            self.fwd.backward(self._g_f, self._output_only)
-            self.inv.backward(g_u, self._output_only)
-            self._err_sums.add_(torch.abs(self._diffs, out=self._abs_diffs))
-            if self._fused_adam:
-                self._step.add_(1.0)
-                torch._fused_adam_(*self._adam_lists, lr=c.lr, beta1=c.beta1, beta2=c.beta2,
-                                   weight_decay=c.weight_decay, eps=c.eps, amsgrad=False,
-                                   maximize=False)
-            else:
-                self._adam_fallback()
+        # The error vectors are assembled in the tensors' own memory, as the inputs are.
+        np.subtract(a, b, out=self._errors_np)
+        np.abs(self._diffs_np, out=self._abs_diffs_np)
+        np.add(self._err_sums_np, self._abs_diffs_np, out=self._err_sums_np)
+        g_u = self._g_u
+        if c.residual:
+            g_u.mul_(self._unclipped)  # a clipped command cannot be corrected further
+        self.fwd.backward(self._g_f, self._output_only)
+        self.inv.backward(g_u, self._output_only)
+        if self._fused_adam:
+            self._step.add_(self._one)
+            torch._fused_adam_(*self._adam_lists, lr=c.lr, beta1=c.beta1, beta2=c.beta2,
+                               weight_decay=c.weight_decay, eps=c.eps, amsgrad=False,
+                               maximize=False)
+        else:
+            self._adam_fallback()
         self._steps += 1
 
     def _adam_fallback(self) -> None:

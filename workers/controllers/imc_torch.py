@@ -9,6 +9,8 @@ experiment with ``controller_options: {impl: torch}`` (several times slower).
 
 from __future__ import annotations
 
+from contextlib import AbstractContextManager, nullcontext
+
 import numpy as np
 import torch
 from torch import nn
@@ -92,6 +94,10 @@ class TorchIMCController:
             if s.offset < self.n_learned:
                 out.append(self._tensor(s.model, s.layer, s.kind))
         return out
+
+    def trial_scope(self) -> AbstractContextManager:
+        """Nothing to set up: this reference learns through autograd, outside any mode."""
+        return nullcontext()
 
     def reset_trial(self) -> None:
         """Forget the previous prediction and the statistics."""
