@@ -221,7 +221,7 @@ class IMCController:
             self._xi = _zeros(4 * k)  # inverse input [y, r + e_fb]
             self._xf = _zeros(3 * k)  # forward input [y, u]
             self._r = _zeros(k2)
-            # The three errors of a step are one subtraction, _errors = _minuend -
+            # The three errors of a step are one (numpy) subtraction, _errors = _minuend -
             # _subtrahend, rows: y_pred(t+1) - y(t+1) (the forward model's output error,
             # g_f; row 0 of _minuend is the forward model's output buffer), y(t+1) - y(t)
             # (the "no change" predictor's error), phi(t+1) - phi_ref(t+1) (g_u, the
@@ -232,13 +232,12 @@ class IMCController:
             inv_out = _zeros(k) if config.residual else self._xf[k2:]
             self.inv = _Net("inv", self.slots, self._p, self._g, self._xi, inv_out)
             self.fwd = _Net("fwd", self.slots, self._p, self._g, self._xf, self._minuend[0])
-            self._xf_y, self._u = self._xf[:k2], self._xf[k2:]
+            self._u = self._xf[k2:]
             self._r_k = self._r[:k]
             self._unclipped = torch.ones(k, dtype=_F64)
             self._abs_u = _zeros(k)
             self._g_f = self._errors[0]
             self._g_u = self._errors[2, :k]
-            self._abs_diffs = torch.zeros(2, k2, dtype=_F64)
             self._err_sums = torch.zeros(2, k2, dtype=_F64)
         self._xi_np, self._xf_np = self._xi.numpy(), self._xf.numpy()
         self._r_np = self._r.numpy()
@@ -247,7 +246,8 @@ class IMCController:
         self._pred_np, self._xi_r_np = self._minuend_np[0], self._xi_np[k2:]
         self._errors_np = self._errors.numpy()
         self._diffs_np = self._errors_np[:2]
-        self._abs_diffs_np, self._err_sums_np = self._abs_diffs.numpy(), self._err_sums.numpy()
+        self._abs_diffs_np = np.zeros((2, k2))  # scratch for |error|
+        self._err_sums_np = self._err_sums.numpy()
         self.reset_trial()
 
     @property
