@@ -81,13 +81,21 @@ def get_experiment(db: Database, experiment_id: int) -> dict[str, Any]:
     """An experiment's public fields and its ``parameter_names`` (the names of its
     trials' parameters, in their flat order; see ``robots.body.Body.parameter_names``)."""
     with db.session(write=False) as s:
-        exp = lookup.experiment(s, experiment_id)
-        out = public(exp)
-        out["parameter_names"] = parameter_names(exp.body, exp.body_yaml)
-        born = evolution_store.individual_of_experiment(s, experiment_id)
-        out["individual"] = None if born is None else {
-            "evolution_id": born.evolution_id, "id": born.id, "generation": born.generation}
-        return out
+        return _view(s, experiment_id)
+
+
+def _view(s: Any, experiment_id: int) -> dict[str, Any]:
+    """The experiment as this session sees it. The actions below read it inside their own
+    write transaction, so their answer is the state they set, not whatever the
+    dispatcher made of it a moment after the commit."""
+    s.expire_all()  # the compare-and-set updates bypass the identity map
+    exp = lookup.experiment(s, experiment_id)
+    out = public(exp)
+    out["parameter_names"] = parameter_names(exp.body, exp.body_yaml)
+    born = evolution_store.individual_of_experiment(s, experiment_id)
+    out["individual"] = None if born is None else {
+        "evolution_id": born.evolution_id, "id": born.id, "generation": born.generation}
+    return out
 
 
 def list_experiments(
@@ -195,7 +203,7 @@ def cancel(db: Database, experiment_id: int) -> dict[str, Any]:
         ):
             raise Conflict(f"experiment {experiment_id} is {exp.state}; only queued or running "
                            "experiments can be cancelled")
-    return get_experiment(db, experiment_id)
+        return _view(s, experiment_id)
 
 
 def resume(db: Database, experiment_id: int) -> dict[str, Any]:
@@ -223,7 +231,7 @@ def resume(db: Database, experiment_id: int) -> dict[str, Any]:
                 f"experiment {experiment_id} is {exp.state}; only failed or cancelled "
                 f"experiments can be resumed{hint}"
             )
-    return get_experiment(db, experiment_id)
+        return _view(s, experiment_id)
 
 
 def extend(db: Database, experiment_id: int, extra_trials: int) -> dict[str, Any]:
@@ -246,7 +254,7 @@ def extend(db: Database, experiment_id: int, extra_trials: int) -> dict[str, Any
             ok = store.transition(s, experiment_id, [state], state, **values)
         if not ok:
             raise Conflict(f"experiment {experiment_id} changed state meanwhile; try again")
-    return get_experiment(db, experiment_id)
+        return _view(s, experiment_id)
 
 
 def gait(db: Database, experiment_id: int, media_dir: Any) -> bytes:

@@ -5,6 +5,7 @@ one that ``scripts/mutants.py`` expects to fail when that behaviour is broken.""
 
 from __future__ import annotations
 
+import contextlib
 import threading
 
 from db import store
@@ -176,6 +177,52 @@ def test_extend_of_a_failed_experiment_keeps_it_failed_until_resumed(tmp_path):
         wait_for(lambda: exp(n, eid)["state"] == "completed", 20)
         assert_trials_are_the_fake_runs(n, eid, 7)
         assert [h for _, h, _ in fl.launches] == [0, 2]  # resumed after trial 2
+    finally:
+        n.close()
+
+
+class ClaimedOnCommit:
+    """A database whose every write session, once committed, is followed at once by a
+    dispatcher claiming the experiment: the race a running service has on every action."""
+
+    def __init__(self, db, experiment_id: int) -> None:
+        self._db, self._id = db, experiment_id
+
+    def __getattr__(self, name):
+        return getattr(self._db, name)
+
+    @contextlib.contextmanager
+    def session(self, *, write: bool = True):
+        with self._db.session(write=write) as s:
+            yield s
+        if write:
+            with self._db.session() as s:
+                store.claim(s, self._id, "dispatcher")
+
+
+def test_resume_answers_the_state_it_set_even_when_claimed_at_once(tmp_path):
+    n = make(tmp_path)
+    _, (eid,) = grid(n, trials=4)
+    try:
+        experiments.cancel(n.db, eid)
+        raced = ClaimedOnCommit(n.db, eid)
+        assert experiments.resume(raced, eid)["state"] == "queued"
+        assert exp(n, eid)["state"] == "running"  # the claim did happen after the reply
+    finally:
+        n.close()
+
+
+def test_extend_of_a_completed_experiment_answers_queued_even_when_claimed_at_once(tmp_path):
+    n = make(tmp_path)
+    _, (eid,) = grid(n, trials=1)
+    n.start()
+    try:
+        wait_for(lambda: exp(n, eid)["state"] == "completed", 20)
+        n.stop()
+        raced = ClaimedOnCommit(n.db, eid)
+        out = experiments.extend(raced, eid, 2)
+        assert (out["state"], out["trials_total"]) == ("queued", 3)
+        assert exp(n, eid)["state"] == "running"
     finally:
         n.close()
 
