@@ -17,12 +17,14 @@ the names below re-export them for existing callers.
 from __future__ import annotations
 
 import contextlib
+import functools
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import torch
+from threadpoolctl import ThreadpoolController
 
 from robots.sim import Simulation
 from workers import seeding
@@ -42,17 +44,29 @@ __all__ = [
 HistoryItem = TrialRecord | tuple[Sequence[float], float] | Mapping[str, Any]
 
 
+@functools.cache
+def _blas_pools() -> ThreadpoolController:
+    """The BLAS libraries loaded (numpy's and SciPy's OpenBLAS), found once: scanning
+    them costs about a millisecond, setting their thread count microseconds."""
+    return ThreadpoolController()
+
+
 @contextlib.contextmanager
-def _torch_threads(n: int) -> Iterator[None]:
-    """Run torch with ``n`` threads inside the block (reductions then do not depend on
-    the host's core count, which keeps resumed runs bit-identical across machines)."""
+def _one_thread() -> Iterator[None]:
+    """Run torch and the BLAS under numpy and SciPy on one thread inside the block.
+
+    Reductions then do not depend on the host's core count, which keeps resumed runs
+    bit-identical across machines; and a worker shares its core with no helper thread
+    (with OpenBLAS's default of one thread per core a BO step took twice the CPU).
+    """
     before = torch.get_num_threads()
-    if before != n:
-        torch.set_num_threads(n)
+    if before != 1:
+        torch.set_num_threads(1)
     try:
-        yield
+        with _blas_pools().limit(limits=1, user_api="blas"):
+            yield
     finally:
-        if before != n:
+        if before != 1:
             torch.set_num_threads(before)
 
 
@@ -115,7 +129,7 @@ def _generate(ctx: ExperimentContext, xs: list, ys: list) -> Iterator[TrialRecor
     for number in range(len(xs) + 1, spec.trials + 1):
         t0 = time.perf_counter()
         x = np.array(xs).reshape(len(xs), ctx.d)
-        with _torch_threads(1):
+        with _one_thread():
             params = ctx.learner.propose(number, x, np.array(ys, dtype=np.float64))
         wall_learner = time.perf_counter() - t0
         res = ctx.run_trial(params, spec.noise_sigma,

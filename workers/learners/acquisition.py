@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from scipy.linalg import solve_triangular
 
 from workers.learners.gp import VAR_FLOOR, GPPosterior
 
@@ -54,15 +55,12 @@ class UCB:
     def value_and_grad(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """UCB at ``(m, d)`` points and its gradient at each, as float64 numpy arrays
         (``(m,)``, ``(m, d)``); where the variance is clamped its term has no gradient."""
-        ct = torch.from_numpy(np.ascontiguousarray(c, dtype=np.float64))
-        mu, var, d_mu, d_var = self.posterior.mean_var_grad(ct)
+        mu, var, d_mu, d_var = self.posterior.mean_var_grad(c)
         open_ = var > VAR_FLOOR
-        sigma = var.clamp_min(VAR_FLOOR).sqrt_()
-        value = mu + self.sqrt_beta * sigma
+        sigma = np.sqrt(np.maximum(var, VAR_FLOOR))
         # d sigma = d var / (2 sigma)
-        scale = torch.where(open_, 0.5 * self.sqrt_beta / sigma, 0.0)
-        grad = d_mu.addcmul_(d_var, scale.unsqueeze(-1))
-        return value.numpy(), grad.numpy()
+        scale = np.where(open_, 0.5 * self.sqrt_beta / sigma, 0.0)
+        return mu + self.sqrt_beta * sigma, d_mu + d_var * scale[:, None]
 
     def top(self, c: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
         """The ``k`` candidates of ``(m, d)`` with the highest UCB, found exactly.
@@ -84,41 +82,40 @@ class UCB:
         if m <= FIRST_EXACT or n <= BOUND_POINTS:
             values = self.batch(c)
             return torch.argsort(values, descending=True, stable=True)[:k], values
-        with torch.no_grad():
-            sub = torch.argsort(post.model.train_targets, descending=True,
-                                stable=True)[:BOUND_POINTS]
-            noise = post.model.likelihood.noise.reshape(-1).expand(n)[sub]
-            k_sub = post.cross_batch(post.x[sub])[:, sub] + torch.diag(noise)
-            chol_sub = torch.linalg.cholesky(k_sub)
-            mu = torch.empty(m, dtype=torch.float64)
-            q = torch.empty(m, dtype=torch.float64)
-            for i in range(0, m, CHUNK):
-                block = post.cross_batch(c[i : i + CHUNK])
-                mu[i : i + CHUNK] = post.mean(block)
-                v = torch.linalg.solve_triangular(chol_sub, block[:, sub].T, upper=False)
-                q[i : i + CHUNK] = (v * v).sum(0)
-            prior = float(post.prior_var)
-            bound = mu + self.sqrt_beta * (prior * (1.0 + BOUND_SLACK) - q).clamp_min_(
-                VAR_FLOOR).sqrt_()
-            order = torch.argsort(bound, descending=True, stable=True)
-            values = torch.full((m,), float("nan"), dtype=torch.float64)
-            first = order[:FIRST_EXACT]
-            values[first] = self._exact(c[first], mu[first])
-            kth = float(torch.topk(values[first], min(k, len(first))).values[-1])
-            rest = order[FIRST_EXACT:]
-            rest = rest[bound[rest] >= kth]
-            if len(rest):
-                values[rest] = self._exact(c[rest], mu[rest])
-            ranked = torch.where(torch.isnan(values), -torch.inf, values)
-            return torch.argsort(ranked, descending=True, stable=True)[:k], values
+        cn = c.numpy()
+        targets = post.model.train_targets.numpy()
+        sub = np.argsort(-targets, kind="stable")[:BOUND_POINTS]
+        k_sub = post.cross(post.x[sub])[:, sub] + np.diag(post.noise[sub])
+        # q = k_s^T K_s^-1 k_s = |L_s^-1 k_s|^2, with L_s^-1 formed once (32 x 32)
+        inv_chol_sub = solve_triangular(np.linalg.cholesky(k_sub), np.eye(len(sub)),
+                                        lower=True, check_finite=False)
+        mu = np.empty(m)
+        q = np.empty(m)
+        for i in range(0, m, CHUNK):
+            block = post.cross(cn[i : i + CHUNK])
+            mu[i : i + CHUNK] = post.mean(block)
+            w = block[:, sub] @ inv_chol_sub.T
+            q[i : i + CHUNK] = np.einsum("ij,ij->i", w, w)
+        bound = mu + self.sqrt_beta * np.sqrt(
+            np.maximum(float(post.prior_var) * (1.0 + BOUND_SLACK) - q, VAR_FLOOR))
+        order = np.argsort(-bound, kind="stable")
+        values = np.full(m, np.nan)
+        first = order[:FIRST_EXACT]
+        values[first] = self._exact(cn[first], mu[first])
+        kth = float(np.sort(values[first])[-min(k, len(first))])
+        rest = order[FIRST_EXACT:]
+        rest = rest[bound[rest] >= kth]
+        if len(rest):
+            values[rest] = self._exact(cn[rest], mu[rest])
+        ranked = np.where(np.isnan(values), -np.inf, values)
+        best = np.argsort(-ranked, kind="stable")[:k]
+        return torch.from_numpy(best), torch.from_numpy(values)
 
-    def _exact(self, c: torch.Tensor, mu: torch.Tensor) -> torch.Tensor:
+    def _exact(self, c: np.ndarray, mu: np.ndarray) -> np.ndarray:
         """The exact UCB at points whose means ``mu`` are known."""
         post = self.posterior
-        out = torch.empty(c.shape[0], dtype=torch.float64)
+        out = np.empty(c.shape[0])
         for i in range(0, c.shape[0], CHUNK):
-            block = post.cross_batch(c[i : i + CHUNK])
-            v = torch.linalg.solve_triangular(post.chol, block.T, upper=False)
-            var = (post.prior_var - (v * v).sum(0)).clamp_min_(VAR_FLOOR)
-            out[i : i + CHUNK] = mu[i : i + CHUNK] + self.sqrt_beta * var.sqrt_()
+            var = post.exact_var(post.cross(c[i : i + CHUNK]))
+            out[i : i + CHUNK] = mu[i : i + CHUNK] + self.sqrt_beta * np.sqrt(var)
         return out

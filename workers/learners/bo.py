@@ -11,7 +11,7 @@ acquisition and optimiser):
   with ``beta = 9`` (the thesis' ``mu + 3 sigma``, BoTorch's
   ``UpperConfidenceBound(model, beta=9)``);
 - the maximiser (:mod:`workers.learners.maximiser`): a sweep of Sobol points and shells
-  around the best observed points, then L-BFGS-B from the best of them (found through
+  around the best observed points, then a projected L-BFGS from the best of them (found through
   a bound on the UCB, refined with its gradient written out: no autograd per step).
 
 The learner adds the Latin-hypercube start and the targets (cleaned, optionally

@@ -48,8 +48,8 @@ class BOOptions:
             each in (0, 2].
         shell_points: candidates per shell, 0..1024; ``n_local * len(shell_radii) *
             shell_points`` at most 65536.
-        n_starts: candidates refined by L-BFGS-B, 0..64.
-        refine_steps: L-BFGS-B iterations per start, 0..1000.
+        n_starts: candidates refined by a projected L-BFGS, 0..64.
+        refine_steps: L-BFGS iterations per start, 0..1000.
     """
 
     n_init: int = 50

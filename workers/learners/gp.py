@@ -10,13 +10,16 @@ step at the number of points the acquisition search evaluates.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Protocol
 
+import numpy as np
 import torch
 from botorch.models import SingleTaskGP
 from gpytorch.kernels import MaternKernel, ScaleKernel
 from gpytorch.means import ConstantMean
+from scipy.linalg import solve_triangular
 
 VAR_FLOOR = 1e-12
 """Posterior variances are clamped to at least this (rounding can make them negative
@@ -64,6 +67,12 @@ def build_gp(x: torch.Tensor, y: torch.Tensor, opts: GPHyperparameters) -> Singl
 class GPPosterior:
     """Posterior mean and variance of a ``SingleTaskGP`` with fixed noise, by Cholesky.
 
+    Two sets of paths: ``mean_var`` in torch, differentiable (the reference, and the
+    search's fallback for other kernels), and the search's fast paths in numpy on the
+    same factors (``cross``, ``mean``, ``mean_var_grad``): at the acquisition search's
+    sizes (blocks of a few hundred points, a dozen small batches a step) numpy's calls
+    cost a few microseconds where torch's cost tens, and its exponential is vectorised.
+
     Args:
         model: the GP (its kernel, mean and noise are read, not copied).
     """
@@ -73,15 +82,13 @@ class GPPosterior:
         x = model.train_inputs[0]
         y = model.train_targets
         noise = model.likelihood.noise.reshape(-1)
-        with torch.no_grad():
-            k_xx = model.covar_module(x).to_dense()
-            k_xx = k_xx + torch.diag_embed(noise.expand(x.shape[0]))
-            self.chol = torch.linalg.cholesky(k_xx)
-            self.mean_const = model.mean_module.constant.detach().reshape(())
-            resid = (y - self.mean_const).unsqueeze(-1)
-            self.alpha = torch.cholesky_solve(resid, self.chol).squeeze(-1)
-            self.prior_var = model.covar_module.outputscale.detach().reshape(())
         self.x = x
+        self.noise = noise.detach().expand(x.shape[0]).numpy()
+        with torch.no_grad():
+            self.mean_const = model.mean_module.constant.detach().reshape(())
+            self.prior_var = model.covar_module.outputscale.detach().reshape(())
+        self._mean0 = float(self.mean_const)
+        self._prior = float(self.prior_var)
 
         base = model.covar_module.base_kernel
         self._matern52 = isinstance(base, MaternKernel) and base.nu == 2.5
@@ -92,13 +99,26 @@ class GPPosterior:
             # In units of lengthscale / sqrt(5) a distance is the kernel's r; with the
             # inputs as rows [u, 1, |u|^2] one product with [-2 z; |z|^2; 1] gives every
             # r^2 (how cdist computes it, without its passes and copies).
-            self._to_r = _ROOT5 / ls
-            z = x * self._to_r
+            self._to_r = (_ROOT5 / ls).numpy()
+            z = x.numpy() * self._to_r
             self._z = z
-            self._zz = (z * z).sum(-1)
-            self._z_aug = torch.cat([-2.0 * z, self._zz.unsqueeze(-1),
-                                     torch.ones_like(self._zz).unsqueeze(-1)], -1).T.contiguous()
-        self._unit_var = float(self.prior_var) == 1.0
+            self._zz = np.einsum("ij,ij->i", z, z)
+            self._z_aug = np.vstack([-2.0 * z.T, self._zz, np.ones_like(self._zz)])
+        k_xx = torch.from_numpy(self.cross(x) + np.diag(self.noise))
+        with torch.no_grad():
+            self.chol = torch.linalg.cholesky(k_xx)
+            resid = (y - self.mean_const).unsqueeze(-1)
+            self.alpha = torch.cholesky_solve(resid, self.chol).squeeze(-1)
+        self._chol = self.chol.numpy()
+        self._alpha = self.alpha.numpy()
+
+    @functools.cached_property
+    def k_inv(self) -> np.ndarray:
+        """``(n, n)`` inverse of the training covariance, from its Cholesky factor: the
+        refinement's variance and its gradient need ``K^-1 k`` at a few points per step,
+        where one matrix product costs a fraction of two triangular solves."""
+        with torch.no_grad():
+            return torch.cholesky_inverse(self.chol).numpy()
 
     def mean_var(self, c: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(mean, variance)`` at ``(m, d)`` points, each ``(m,)`` (differentiable in ``c``).
@@ -115,40 +135,60 @@ class GPPosterior:
 
     def mean_var_batch(self, c: torch.Tensor,
                        chunk: int = 256) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(mean, variance)`` at ``(m, d)`` points without autograd, in chunks (a sweep).
-
-        For the Matern 5/2 kernel the cross-covariance is computed in place from the
-        kernel module's own lengthscale and outputscale (equal to GPyTorch's to ~1e-9,
-        tested), which is several times faster than the module's generic path; chunks
-        of 256 rows keep each block in cache.
-        """
+        """``(mean, variance)`` at ``(m, d)`` points without autograd, in chunks (a sweep),
+        from :meth:`cross` (equal to GPyTorch's kernel to ~1e-9, tested)."""
         means, variances = [], []
         with torch.no_grad():
             for i in range(0, c.shape[0], chunk):
-                mu, var = self._from_cross(self.cross_batch(c[i : i + chunk]))
+                mu, var = self._from_cross(torch.from_numpy(self.cross(c[i : i + chunk])))
                 means.append(mu)
                 variances.append(var)
         return torch.cat(means), torch.cat(variances)
 
+    def cross(self, c: np.ndarray | torch.Tensor) -> np.ndarray:
+        """``(m, n)`` prior covariance between ``(m, d)`` points and the training inputs.
+
+        Matern 5/2 in place: one matrix product for the squared distances, then
+        ``(1 + r + r^2 / 3) e^-r``; other kernels through the kernel module."""
+        if not self._matern52:
+            with torch.no_grad():
+                ct = c if isinstance(c, torch.Tensor) else torch.from_numpy(c)
+                return self.model.covar_module(ct, self.x).to_dense().numpy()
+        u = (c.numpy() if isinstance(c, torch.Tensor) else np.asarray(c)) * self._to_r
+        rows = np.empty((u.shape[0], u.shape[1] + 2))
+        rows[:, :-2] = u
+        rows[:, -2] = 1.0
+        rows[:, -1] = np.einsum("ij,ij->i", u, u)
+        r = rows @ self._z_aug
+        np.maximum(r, 0.0, out=r)
+        np.sqrt(r, out=r)
+        k = np.negative(r)
+        np.exp(k, out=k)
+        poly = r * (1.0 / 3.0)
+        poly += 1.0
+        poly *= r
+        poly += 1.0
+        k *= poly
+        if self._prior != 1.0:
+            k *= self._prior
+        return k
+
     def cross_batch(self, c: torch.Tensor) -> torch.Tensor:
-        """``(m, n)`` prior covariance between ``(m, d)`` points and the training inputs,
-        without autograd (Matern 5/2 in place: one matrix product for the squared
-        distances, then ``(1 + r + r^2 / 3) / e^r``)."""
-        with torch.no_grad():
-            if not self._matern52:
-                return self.model.covar_module(c, self.x).to_dense()
-            u = c * self._to_r
-            rows = torch.cat([u, torch.ones_like(u[:, :1]), (u * u).sum(-1, keepdim=True)], -1)
-            r = torch.matmul(rows, self._z_aug).clamp_min_(0.0).sqrt_()
-            k = torch.addcmul(r, r, r, value=1.0 / 3.0).add_(1.0).div_(r.exp_())
-            return k if self._unit_var else k.mul_(self.prior_var)
+        """:meth:`cross` as a tensor."""
+        return torch.from_numpy(self.cross(c))
 
-    def mean(self, k_cx: torch.Tensor) -> torch.Tensor:
+    def mean(self, k_cx: np.ndarray) -> np.ndarray:
         """``(m,)`` posterior mean from the ``(m, n)`` cross-covariance."""
-        return torch.addmv(self.mean_const.expand(k_cx.shape[0]), k_cx, self.alpha)
+        return k_cx @ self._alpha + self._mean0
 
-    def mean_var_grad(self, c: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor,
-                                                      torch.Tensor, torch.Tensor]:
+    def exact_var(self, k_cx: np.ndarray) -> np.ndarray:
+        """``(m,)`` posterior variance (clamped) from the cross-covariance, by a
+        triangular solve with the Cholesky factor (as precise as :meth:`mean_var`)."""
+        v = solve_triangular(self._chol, k_cx.T, lower=True, check_finite=False)
+        return np.maximum(self._prior - np.einsum("ij,ij->j", v, v), VAR_FLOOR)
+
+    def mean_var_grad(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                    np.ndarray, np.ndarray]:
         """Mean and variance at ``(m, d)`` points with their gradients in ``c``, without
         autograd for Matern 5/2 (the refinement's objective at one call per step).
 
@@ -158,40 +198,44 @@ class GPPosterior:
         Other kernels: autograd.
 
         Returns:
-            ``(mean (m,), variance (m,), dmean (m, d), dvariance (m, d))``; the
-            variance is unclamped.
+            ``(mean (m,), variance (m,), dmean (m, d), dvariance (m, d))``, float64
+            numpy; the variance is unclamped.
         """
+        c = np.ascontiguousarray(c, dtype=np.float64)
         if not self._matern52:
-            c = c.detach().clone().requires_grad_(True)
-            mu, var = self._from_cross(self.model.covar_module(c, self.x).to_dense(),
+            ct = torch.from_numpy(c).requires_grad_(True)
+            mu, var = self._from_cross(self.model.covar_module(ct, self.x).to_dense(),
                                        clamp=False)
-            d_mu, d_var = (torch.autograd.grad(t.sum(), c, retain_graph=True)[0]
+            d_mu, d_var = (torch.autograd.grad(t.sum(), ct, retain_graph=True)[0]
                            for t in (mu, var))
-            return mu.detach(), var.detach(), d_mu, d_var
-        with torch.no_grad():
-            u = c * self._to_r
-            r = torch.addmm(self._zz, u, self._z.T, alpha=-2.0)
-            r += (u * u).sum(-1, keepdim=True)
-            r.clamp_min_(0.0).sqrt_()
-            e = torch.exp(-r)
-            k = torch.addcmul(r, r, r, value=1.0 / 3.0).add_(1.0).mul_(e)
-            if not self._unit_var:
-                k *= self.prior_var
-            mu = self.mean(k)
-            v = torch.linalg.solve_triangular(self.chol, k.T, upper=False)  # (n, m)
-            var = self.prior_var - (v * v).sum(0)
-            kinv_k = torch.linalg.solve_triangular(self.chol.T, v, upper=True).T  # (m, n)
-            # dk_j/dc = g_j (u - z_j) * (sqrt(5) / l), g_j = -(s / 3) (1 + r_j) e^-r_j
-            g = e.mul_(r.add_(1.0))
-            scale = self.prior_var * (-1.0 / 3.0) * self._to_r
+            return mu.detach().numpy(), var.detach().numpy(), d_mu.numpy(), d_var.numpy()
+        u = c * self._to_r
+        r = u @ self._z_aug[:-2]
+        r += self._zz
+        r += np.einsum("ij,ij->i", u, u)[:, None]
+        np.maximum(r, 0.0, out=r)
+        np.sqrt(r, out=r)
+        e = np.exp(-r)
+        k = r * (1.0 / 3.0)
+        k += 1.0
+        k *= r
+        k += 1.0
+        k *= e
+        if self._prior != 1.0:
+            k *= self._prior
+        mu = self.mean(k)
+        kinv_k = k @ self.k_inv  # (m, n): one product, not two solves
+        var = self._prior - np.einsum("ij,ij->i", k, kinv_k)
+        # dk_j/dc = g_j (u - z_j) * (sqrt(5) / l), g_j = -(s / 3) (1 + r_j) e^-r_j
+        g = e * (r + 1.0)
+        scale = self._prior * (-1.0 / 3.0) * self._to_r
 
-            def through_k(w: torch.Tensor) -> torch.Tensor:
-                """``sum_j w_j dk_j/dc`` for per-point weights ``w`` ``(m, n)``."""
-                gw = g * w
-                return torch.addmm(gw.sum(-1, keepdim=True) * u, gw, self._z,
-                                   alpha=-1.0).mul_(scale)
+        def through_k(w: np.ndarray) -> np.ndarray:
+            """``sum_j w_j dk_j/dc`` for per-point weights ``w`` (``(n,)`` or ``(m, n)``)."""
+            gw = g * w
+            return (gw.sum(axis=1)[:, None] * u - gw @ self._z) * scale
 
-            return mu, var, through_k(self.alpha.expand_as(g)), through_k(kinv_k).mul_(-2.0)
+        return mu, var, through_k(self._alpha), -2.0 * through_k(kinv_k)
 
     def _from_cross(self, k_cx: torch.Tensor,
                     clamp: bool = True) -> tuple[torch.Tensor, torch.Tensor]:

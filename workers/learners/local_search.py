@@ -62,8 +62,11 @@ class LocalOptions:
 
 def reflect_unit(x: np.ndarray) -> np.ndarray:
     """Fold values into [0, 1] by reflection at the bounds (keeps the step's length
-    distribution near a wall, unlike clipping, which piles points on it)."""
-    x = np.mod(x, 2.0)
+    distribution near a wall, unlike clipping, which piles points on it).
+
+    ``x - 2 floor(x / 2)`` rounds exactly as ``np.mod(x, 2)`` (both are the one rounding
+    of the exact remainder) at less than half its cost."""
+    x = x - 2.0 * np.floor(x * 0.5)
     return np.where(x > 1.0, 2.0 - x, x)
 
 

@@ -1,11 +1,12 @@
-"""BO's acquisition maximiser: a candidate sweep, then L-BFGS-B from the best candidates.
+"""BO's acquisition maximiser: a candidate sweep, then L-BFGS from the best candidates.
 
 With a short lengthscale in 18-22 dimensions the UCB's maximum sits on a thin shell
 around the best observed points, where uniform candidates almost never land; so the
 candidates are a scrambled-Sobol sweep, the best observed points and points on shells
-of several radii around them, and the best few are then refined by L-BFGS-B inside
-[0, 1]^d. The point returned is the best value among everything evaluated. Every draw
-comes from the trial's own streams (the experiment's seed and the trial number).
+of several radii around them, and the best few are then refined by a projected L-BFGS
+inside [0, 1]^d, each on its own. The point returned is the best value among everything
+evaluated. Every draw comes from the trial's own streams (the experiment's seed and the
+trial number).
 """
 
 from __future__ import annotations
@@ -15,10 +16,10 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 import torch
-from scipy.optimize import minimize
 
 from workers import seeding
 from workers.learners.bo_options import BOOptions
+from workers.learners.box_search import maximise_in_box
 from workers.learners.local_search import reflect_unit
 
 
@@ -84,7 +85,7 @@ _BO = BOOptions()
 
 @dataclass(frozen=True)
 class SweepAndRefine:
-    """The maximiser: candidates swept, the best ``n_starts`` refined by L-BFGS-B.
+    """The maximiser: candidates swept, the best ``n_starts`` refined by a projected L-BFGS.
 
     Attributes:
         n_candidates: scrambled-Sobol candidates.
@@ -92,7 +93,7 @@ class SweepAndRefine:
         shell_radii: the shells' radii (Euclidean, in units of [0, 1]^d).
         shell_points: candidates per shell.
         n_starts: candidates refined (0: the sweep alone).
-        refine_steps: L-BFGS-B iterations per start (0: the sweep alone).
+        refine_steps: L-BFGS iterations per start (0: the sweep alone).
     """
 
     n_candidates: int = _BO.n_candidates
@@ -159,36 +160,30 @@ class SweepAndRefine:
 
 def refine(acq: Acquisition, starts: np.ndarray,
            iterations: int) -> tuple[np.ndarray, np.ndarray]:
-    """Local maxima of ``acq`` from ``(m, d)`` starts by L-BFGS-B in [0, 1]^d.
+    """Local maxima of ``acq`` from ``(m, d)`` starts in [0, 1]^d.
 
-    The starts are refined together, as one problem in ``m * d`` variables whose
-    objective is the sum of their values (the terms are independent, so its maximum is
-    every start's local maximum) at one batched evaluation per step: the gradient
-    written out where the acquisition gives it (:class:`FastAcquisition`), else autograd.
+    Each start is its own problem, solved by a projected L-BFGS
+    (:func:`~workers.learners.box_search.maximise_in_box`) at one batched evaluation a
+    step for the starts still moving: the gradient written out where the acquisition
+    gives it (:class:`FastAcquisition`), else autograd.
 
     Returns:
         ``(points (m, d), value at each (m,))``; no point is worse than its start.
     """
     starts = np.atleast_2d(np.asarray(starts, dtype=np.float64))
-    m, d = starts.shape
 
-    def negative_written_out(z: np.ndarray) -> tuple[float, np.ndarray]:
-        v, g = acq.value_and_grad(z.reshape(m, d))
-        return -float(v.sum()), -g.reshape(-1)
+    def autograd(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        zt = torch.from_numpy(z).requires_grad_(True)
+        v = acq(zt)
+        (g,) = torch.autograd.grad(v.sum(), zt)
+        return v.detach().numpy(), g.numpy()
 
-    def negative(z: np.ndarray) -> tuple[float, np.ndarray]:
-        zt = torch.from_numpy(z).reshape(m, d).requires_grad_(True)
-        v = acq(zt).sum()
-        (g,) = torch.autograd.grad(v, zt)
-        return -float(v.detach()), -g.numpy().reshape(-1).astype(np.float64)
-
-    objective = negative_written_out if isinstance(acq, FastAcquisition) else negative
-    res = minimize(objective, starts.reshape(-1), jac=True, method="L-BFGS-B",
-                   bounds=[(0.0, 1.0)] * (m * d), options={"maxiter": int(iterations)})
+    objective = acq.value_and_grad if isinstance(acq, FastAcquisition) else autograd
+    found = maximise_in_box(objective, starts, iterations)
     with torch.no_grad():
-        z = np.clip(res.x.reshape(m, d), 0.0, 1.0)
+        z = found.x.copy()
         v = acq(torch.from_numpy(z)).numpy()
-        v0 = acq(torch.from_numpy(starts)).numpy()
+        v0 = acq(torch.from_numpy(np.clip(starts, 0.0, 1.0))).numpy()
     worse = v < v0
-    z[worse], v[worse] = starts[worse], v0[worse]
+    z[worse], v[worse] = np.clip(starts[worse], 0.0, 1.0), v0[worse]
     return z, v
