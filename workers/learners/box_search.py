@@ -64,23 +64,27 @@ class _Memory:
         self.y = np.zeros((m, MEMORY, d))
         self.rho = np.zeros((m, MEMORY))  # 1 / (s . y); 0 marks an empty slot
         self.head = np.zeros(m, dtype=np.intp)
+        self.count = np.zeros(m, dtype=np.intp)  # pairs stored, at most MEMORY
 
     def direction(self, idx: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(-H q, whether any pair is known)`` for the starts ``idx`` (two-loop
         recursion over their pairs, newest first; empty slots have ``rho = 0``)."""
-        order = (self.head[idx, None] - 1 - np.arange(MEMORY)) % MEMORY  # newest first
+        filled = int(self.count[idx].max())  # slots beyond every start's count are empty
+        order = (self.head[idx, None] - 1 - np.arange(filled)) % MEMORY  # newest first
         rows = idx[:, None]
         s, y, rho = self.s[rows, order], self.y[rows, order], self.rho[rows, order]
+        if filled == 0:
+            return np.zeros_like(q), np.zeros(idx.size, dtype=bool)
         q = q.copy()
-        alphas = np.empty((idx.size, MEMORY))
-        for j in range(MEMORY):
+        alphas = np.empty((idx.size, filled))
+        for j in range(filled):
             alphas[:, j] = a = rho[:, j] * np.einsum("ij,ij->i", s[:, j], q)
             q -= a[:, None] * y[:, j]
         known = rho[:, 0] > 0
         yy = np.einsum("ij,ij->i", y[:, 0], y[:, 0])
         sy = np.einsum("ij,ij->i", s[:, 0], y[:, 0])
         q *= np.where(known, sy / np.where(known, yy, 1.0), 0.0)[:, None]
-        for j in reversed(range(MEMORY)):
+        for j in reversed(range(filled)):
             b = rho[:, j] * np.einsum("ij,ij->i", y[:, j], q)
             q += (alphas[:, j] - b)[:, None] * s[:, j]
         return -q, known
@@ -93,6 +97,7 @@ class _Memory:
         slot = self.head[idx]
         self.s[idx, slot], self.y[idx, slot], self.rho[idx, slot] = s, y, 1.0 / sy
         self.head[idx] = (slot + 1) % MEMORY
+        self.count[idx] = np.minimum(self.count[idx] + 1, MEMORY)
 
 
 def maximise_in_box(value_and_grad: ValueAndGrad, starts: np.ndarray,
