@@ -97,7 +97,9 @@ def main() -> None:
         print(f"    {controller:24s} {mean} ({len(d)} done), {n} trials, physics "
               f"{phys / n:.3f} s a trial, controller {ctrl / phys:.3f}x, "
               f"learner {learn / phys:.3f}x")
-    if a.projected:
+    if a.projected and not done:
+        print("  projected: no experiment has finished yet, nothing to project from")
+    elif a.projected:
         rate: dict[tuple[str, str], list[float]] = defaultdict(list)
         for e in done:
             rate[(e[1], e[2])].append((_t(e[7]) - _t(e[6])).total_seconds() / e[4])

@@ -8,7 +8,9 @@ written out (:meth:`UCB.value_and_grad`, no autograd graph per refinement step) 
 best candidates of a sweep found exactly without the full posterior variance at every
 candidate (:meth:`UCB.top`): the variance given only a few training points bounds the
 variance given all of them from above, so most candidates are ruled out by a mean (one
-product with ``alpha``) and a small triangular solve.
+product with ``alpha``) and a product with the small factor's inverse. The sweep and
+the gradient are numpy on the posterior's factors (see
+:class:`~workers.learners.gp.GPPosterior`); the values called as a function stay torch.
 """
 
 from __future__ import annotations
