@@ -15,12 +15,17 @@ Prints one line per group and pair, and the verdict ("agree" when both checks ho
 every body).
 
     .venv/bin/python bench/science_physics.py [--bodies spider gecko] [--runs 5]
+
+``--stored THESIS.db FAST.db`` runs nothing and compares two grids already run (e.g. by
+``nursery reproduce`` and ``nursery reproduce --physics fast``): each file's first grid,
+read-only, its experiments' physics preset as recorded.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sqlite3
 import time
 from typing import Any
 
@@ -60,6 +65,28 @@ def run_grid(args: argparse.Namespace) -> list[dict[str, Any]]:
     return rows
 
 
+def stored_rows(thesis_db: str, fast_db: str) -> list[dict[str, Any]]:
+    """Trial rows of the first grid of each file, the file's preset as the variant."""
+    rows: list[dict[str, Any]] = []
+    for preset, path in zip(PRESETS, (thesis_db, fast_db), strict=True):
+        con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+        recorded = {p or "thesis" for (p,) in con.execute(
+            "SELECT DISTINCT physics FROM experiments WHERE grid_id = "
+            "(SELECT min(id) FROM grids)")}
+        if recorded != {preset}:
+            raise SystemExit(f"{path}: its first grid ran physics {sorted(recorded)}, "
+                             f"expected {preset}")
+        rows += [{"experiment_id": f"{preset}:{eid}", "body": body, "controller": controller,
+                  "learner": learner, "variant": preset, "run": run, "number": number,
+                  "fitness": fitness}
+                 for eid, body, controller, learner, run, number, fitness in con.execute(
+                     "SELECT e.id, e.body, e.controller, e.learner, e.run, t.number, "
+                     "t.fitness FROM trials t JOIN experiments e ON e.id = t.experiment_id "
+                     "WHERE e.grid_id = (SELECT min(id) FROM grids) AND e.state = 'completed'")]
+        con.close()
+    return rows
+
+
 def ci95(values: list[float]) -> tuple[float, float, float]:
     """Mean and two-sided 95 % t interval."""
     v = np.asarray(values, dtype=float)
@@ -75,6 +102,10 @@ def compare_end_values(rows: list[dict[str, Any]]) -> bool:
     ok = True
     print("\nend values (best F, m^2): mean [95 % CI]")
     for body, controller in sorted({(b, c) for b, c, _ in values}):
+        if any(len(values.get((body, controller, p), ())) < 2 for p in PRESETS):
+            ok = False
+            print(f"  {body:7} {controller:12} fewer than 2 finished runs in a preset")
+            continue
         t_mean, t_lo, t_hi = ci95(values[(body, controller, "thesis")])
         f_mean, f_lo, f_hi = ci95(values[(body, controller, "fast")])
         inside = t_lo <= f_mean <= t_hi and f_lo <= t_mean <= f_hi
@@ -122,12 +153,18 @@ def main() -> None:
     ap.add_argument("--n-init", type=int, default=8)
     ap.add_argument("--trial-seconds", type=float, default=10.0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--stored", nargs=2, metavar=("THESIS_DB", "FAST_DB"),
+                    help="compare two grids already run instead of running one")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    print(f"grid: {args.bodies} x {args.controllers} x {args.runs} runs x {PRESETS}, bo, "
-          f"{args.trials} trials (n_init {args.n_init}) of {args.trial_seconds:g} s, "
-          f"seed {args.seed}")
-    rows = run_grid(args)
+    if args.stored:
+        print(f"stored grids: thesis {args.stored[0]}, fast {args.stored[1]}")
+        rows = stored_rows(*args.stored)
+    else:
+        print(f"grid: {args.bodies} x {args.controllers} x {args.runs} runs x {PRESETS}, "
+              f"bo, {args.trials} trials (n_init {args.n_init}) of {args.trial_seconds:g} s, "
+              f"seed {args.seed}")
+        rows = run_grid(args)
     ends_ok = compare_end_values(rows)
     sig_ok = compare_significance(rows)
     verdict = "agree" if ends_ok and sig_ok else "disagree"
