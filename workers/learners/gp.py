@@ -159,19 +159,22 @@ class GPPosterior:
         rows[:, :-2] = u
         rows[:, -2] = 1.0
         rows[:, -1] = np.einsum("ij,ij->i", u, u)
-        r = rows @ self._z_aug
+        return self._kernel_of_squared(rows @ self._z_aug)[2]
+
+    def _kernel_of_squared(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(r, e^-r, s (1 + r + r^2 / 3) e^-r)`` from squared scaled distances (turned
+        into ``r`` in place; rounding may leave them slightly negative)."""
         np.maximum(r, 0.0, out=r)
         np.sqrt(r, out=r)
-        k = np.negative(r)
-        np.exp(k, out=k)
-        poly = r * (1.0 / 3.0)
-        poly += 1.0
-        poly *= r
-        poly += 1.0
-        k *= poly
+        e = np.exp(-r)
+        k = r * (1.0 / 3.0)
+        k += 1.0
+        k *= r
+        k += 1.0
+        k *= e
         if self._prior != 1.0:
             k *= self._prior
-        return k
+        return r, e, k
 
     def cross_batch(self, c: torch.Tensor) -> torch.Tensor:
         """:meth:`cross` as a tensor."""
@@ -213,16 +216,7 @@ class GPPosterior:
         r = u @ self._z_aug[:-2]
         r += self._zz
         r += np.einsum("ij,ij->i", u, u)[:, None]
-        np.maximum(r, 0.0, out=r)
-        np.sqrt(r, out=r)
-        e = np.exp(-r)
-        k = r * (1.0 / 3.0)
-        k += 1.0
-        k *= r
-        k += 1.0
-        k *= e
-        if self._prior != 1.0:
-            k *= self._prior
+        r, e, k = self._kernel_of_squared(r)
         mu = self.mean(k)
         kinv_k = k @ self.k_inv  # (m, n): one product, not two solves
         var = self._prior - np.einsum("ij,ij->i", k, kinv_k)
