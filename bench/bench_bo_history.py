@@ -24,7 +24,7 @@ import torch
 from threadpoolctl import threadpool_limits
 
 from db.models import unpack_params
-from workers.learners.acq_check import long_search_maximum
+from workers.learners.acq_check import acquisition_gap
 from workers.learners.bo import BOLearner, BOOptions
 
 
@@ -66,14 +66,12 @@ def main() -> None:
             cpu = []
             for _ in range(3):
                 t0 = time.thread_time()
-                proposal = learner.propose(n + 1, x, y)
+                learner.propose(n + 1, x, y)
                 cpu.append(time.thread_time() - t0)
             times[n].append(min(cpu) * 1e3)
             line = f"experiment {eid:4d} d={x.shape[1]:2d} n={n:3d}: {min(cpu) * 1e3:6.1f} ms"
             if a.check:
-                ucb = learner.acquisition(x, learner.targets(y))
-                mine = float(ucb.batch(torch.from_numpy(proposal).reshape(1, -1))[0])
-                best = max(mine, long_search_maximum(learner, n + 1, x, y))
+                mine, best = acquisition_gap(learner, n + 1, x, y)
                 short.append((best - mine) / abs(best))
                 line += f", UCB {mine:.4f} vs {best:.4f} ({short[-1]:.3%} short)"
             print(line, flush=True)

@@ -181,7 +181,7 @@ def test_the_sweep_distances_equal_gpytorchs_kernel() -> None:
     c = torch.from_numpy(np.random.default_rng(3).uniform(size=(40, 5)))
     with torch.no_grad():
         theirs = post.model.covar_module(c, post.x).to_dense()
-    torch.testing.assert_close(post.cross_batch(c), theirs, atol=1e-9, rtol=1e-9)
+    torch.testing.assert_close(torch.from_numpy(post.cross(c)), theirs, atol=1e-9, rtol=1e-9)
 
 
 @pytest.mark.parametrize(("n", "k"), [(300, 16), (120, 1), (20, 4)])

@@ -33,24 +33,16 @@ def acquisition_gap(learner: BOLearner, number: int, x: np.ndarray,
         y: ``(n,)`` their fitnesses.
     """
     proposal = learner.propose(number, x, y)
-    ucb = learner.acquisition(x, learner.targets(y))
-    mine = float(ucb.batch(torch.from_numpy(proposal).reshape(1, -1))[0])
-    return mine, max(long_search_maximum(learner, number, x, y), mine)
-
-
-def long_search_maximum(learner: BOLearner, number: int, x: np.ndarray,
-                        y: np.ndarray) -> float:
-    """The best UCB the long search finds for trial ``number`` (arguments as above; its
-    candidates are drawn from the streams of ``learner.seed + 1``)."""
     targets = learner.targets(y)
     ucb = learner.acquisition(x, targets)
+    mine = float(ucb.batch(torch.from_numpy(proposal).reshape(1, -1))[0])
     longer = SweepAndRefine.from_options(LONG_SEARCH)
     cand = longer.candidates(learner.d, learner.seed + 1, number, x, targets)
     values = ucb.batch(cand)
     best = float(values.max())
     for i in torch.argsort(values, descending=True)[: LONG_SEARCH.n_starts].tolist():
         best = max(best, reference_maximum(ucb, cand[i].numpy(), LONG_SEARCH.refine_steps))
-    return best
+    return mine, max(best, mine)
 
 
 def reference_maximum(ucb: UCB, start: np.ndarray, iterations: int) -> float:

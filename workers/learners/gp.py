@@ -176,10 +176,6 @@ class GPPosterior:
             k *= self._prior
         return r, e, k
 
-    def cross_batch(self, c: torch.Tensor) -> torch.Tensor:
-        """:meth:`cross` as a tensor."""
-        return torch.from_numpy(self.cross(c))
-
     def mean(self, k_cx: np.ndarray) -> np.ndarray:
         """``(m,)`` posterior mean from the ``(m, n)`` cross-covariance."""
         return k_cx @ self._alpha + self._mean0

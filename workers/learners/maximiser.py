@@ -170,7 +170,7 @@ def refine(acq: Acquisition, starts: np.ndarray,
     Returns:
         ``(points (m, d), value at each (m,))``; no point is worse than its start.
     """
-    starts = np.atleast_2d(np.asarray(starts, dtype=np.float64))
+    starts = np.clip(np.atleast_2d(np.asarray(starts, dtype=np.float64)), 0.0, 1.0)
 
     def autograd(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         zt = torch.from_numpy(z).requires_grad_(True)
@@ -183,7 +183,7 @@ def refine(acq: Acquisition, starts: np.ndarray,
     with torch.no_grad():
         z = found.x.copy()
         v = acq(torch.from_numpy(z)).numpy()
-        v0 = acq(torch.from_numpy(np.clip(starts, 0.0, 1.0))).numpy()
+        v0 = acq(torch.from_numpy(starts)).numpy()
     worse = v < v0
-    z[worse], v[worse] = np.clip(starts[worse], 0.0, 1.0), v0[worse]
+    z[worse], v[worse] = starts[worse], v0[worse]
     return z, v
