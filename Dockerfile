@@ -2,9 +2,10 @@
 # same robots/ and workers/ packages the service sends them, at the same Ray version.
 FROM python:3.11-slim
 
-# EGL/GL for MuJoCo's offscreen renderer (body pictures, gait videos), git for provenance.
+# EGL/GL for MuJoCo's offscreen renderer (body pictures, gait videos), git for provenance,
+# g++ for the compiled IMC step (built at the first start, cached in the container).
 RUN apt-get update \
- && apt-get install -y --no-install-recommends libegl1 libgl1 libglib2.0-0 git \
+ && apt-get install -y --no-install-recommends libegl1 libgl1 libglib2.0-0 git g++ \
  && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /app

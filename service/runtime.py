@@ -164,12 +164,15 @@ WARM_MODULES = (
     "mujoco",
     "robots.sim",
     "workers.controllers.imc",
+    "workers.controllers.imc_compiled",
     "workers.controllers.imc_torch",
     "workers.learners",
     "workers.experiment",
 )
 """What a warm-up task imports: everything an experiment task imports before its first
-trial (torch, BoTorch and MuJoCo take seconds each on a cold worker)."""
+trial (torch, BoTorch and MuJoCo take seconds each on a cold worker). With
+``workers.controllers.imc_compiled`` among them the task also builds or loads the
+compiled IMC step (about 35 s the first time on a machine, then cached on its disk)."""
 WARM_UP_TIMEOUT_S = 300.0
 """How long :class:`WarmUp` waits for the warm-up tasks before it logs them as late."""
 
@@ -187,9 +190,13 @@ def warm_up_worker(modules: Sequence[str]) -> dict[str, Any]:
     torch.set_num_threads(1)
     for name in modules:
         importlib.import_module(name)
+    compiled = sys.modules.get("workers.controllers.imc_compiled")
+    step = None
+    if compiled is not None:
+        step = "python" if compiled.step_module() is None else "compiled"
     return {"node": ray.get_runtime_context().get_node_id(), "pid": os.getpid(),
             "seconds": time.perf_counter() - t0,
-            "modules": [m for m in modules if m in sys.modules]}
+            "modules": [m for m in modules if m in sys.modules], "imc_step": step}
 
 
 class WarmUp:
@@ -249,7 +256,8 @@ class WarmUp:
                     continue
                 self.results.append(res)
                 log.info("warm-up: node %s, worker pid %s imported the worker stack "
-                         "in %.1f s", node[:12], res["pid"], res["seconds"])
+                         "in %.1f s (IMC step: %s)", node[:12], res["pid"], res["seconds"],
+                         res.get("imc_step"))
         finally:
             self._done.set()
 

@@ -30,6 +30,8 @@ def test_the_service_start_warms_each_node_once(tmp_path, ray_address) -> None:
         for res in warm.results:
             # what the worker process holds after the task, not what it was asked for
             assert res["modules"] == list(runtime.WARM_MODULES)
+            # it built (or loaded) the compiled IMC step, so no experiment waits for it
+            assert res["imc_step"] == "compiled"
     finally:
         nursery.close()
 

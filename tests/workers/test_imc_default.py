@@ -58,6 +58,7 @@ def test_an_imc_experiment_runs_the_torch_fast_path_by_default(controller, built
     assert len(records) == 1 and records[0].prediction_error is not None
     (ctrl,) = built
     assert type(ctrl) is IMCController and ctrl.impl == "fast"
+    assert ctrl.step_path == "compiled"  # its step as one C++ call into ATen
     assert ctrl.name == controller
     assert isinstance(ctrl.inv.W[0], torch.Tensor) and ctrl.inv.W[0].dtype == torch.float64
     assert ctrl.step_count == 16  # it learned, once per control step

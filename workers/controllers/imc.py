@@ -38,6 +38,11 @@ step is a fixed, short list of calls on preallocated float64 tensors:
   call's cost each (elementwise subtraction, addition and absolute value, the same
   float64 results); the per-trial sums are read once per trial.
 
+By default the step runs compiled (:mod:`workers.controllers.imc_compiled`: the same
+ATen operations in the same order, from C++, so bit-identical; about half the cost, the
+Python-side overhead of each call gone); where that cannot be built the Python calls
+here run it.
+
 It agrees with the ``nn.Module`` + autograd reference in
 :mod:`workers.controllers.imc_torch` to about 1e-12 over 2 trials (tested to 1e-6).
 """
@@ -186,13 +191,15 @@ class IMCController:
         config: hyperparameters.
         rng: generator for the initial parameters (used once, here).
         name: the controller's name (``imc_<variant>`` unless a preset names it).
+        compiled: run the compiled step (True: or raise RuntimeError where it is not
+            built), the Python step (False), or the compiled one where it builds (None).
     """
 
     impl = "fast"
     _fused_adam: bool | None = None  # probed once per process
 
     def __init__(self, k: int, config: IMCConfig, rng: np.random.Generator,
-                 name: str | None = None) -> None:
+                 name: str | None = None, compiled: bool | None = None) -> None:
         config.validate()
         self.k = k = int(k)
         self.config = config
@@ -239,6 +246,8 @@ class IMCController:
             self._g_f = self._errors[0]
             self._g_u = self._errors[2, :k]
             self._err_sums = torch.zeros(2, k2, dtype=_F64)
+            self._abs_diffs = torch.zeros(2, k2, dtype=_F64)  # scratch for |error|
+            self._y_next = _zeros(k2)  # the compiled step's copy of y(t+1)
         self._xi_np, self._xf_np = self._xi.numpy(), self._xf.numpy()
         self._r_np = self._r.numpy()
         self._minuend_np, self._subtrahend_np = self._minuend.numpy(), self._subtrahend.numpy()
@@ -246,9 +255,44 @@ class IMCController:
         self._pred_np, self._xi_r_np = self._minuend_np[0], self._xi_np[k2:]
         self._errors_np = self._errors.numpy()
         self._diffs_np = self._errors_np[:2]
-        self._abs_diffs_np = np.zeros((2, k2))  # scratch for |error|
+        self._abs_diffs_np = self._abs_diffs.numpy()
         self._err_sums_np = self._err_sums.numpy()
+        self._y_next_np = self._y_next.numpy()
+        self._kernel = self._compiled_step() if compiled is not False else None
+        if compiled and self._kernel is None:
+            raise RuntimeError("the compiled IMC step is not available here "
+                               "(workers.controllers.imc_compiled says why)")
         self.reset_trial()
+
+    def _compiled_step(self) -> object | None:
+        """The compiled step on this controller's buffers, or None (not built here, or
+        no fused Adam kernel, which it calls)."""
+        from workers.controllers.imc_compiled import step_module
+
+        module = step_module() if self._fused_adam else None
+        if module is None:
+            return None
+        k2, n, c = 2 * self.k, self.n_learned, self.config
+        bufs = {"y": self._xf[:k2], "r": self._r, "r_k": self._r_k, "xi_r": self._xi[k2:],
+                "u": self._u, "abs_u": self._abs_u, "unclipped": self._unclipped,
+                "y_next": self._y_next, "errors": self._errors, "g_u": self._g_u,
+                "abs_diffs": self._abs_diffs, "err_sums": self._err_sums, "one": self._one,
+                "learned": self._p[:n], "learned_grad": self._g[:n], "adam_m": self._m,
+                "adam_v": self._v, "adam_step": self._step}
+        for prefix, net in (("inv_", self.inv), ("fwd_", self.fwd)):
+            for i in range(3):
+                bufs.update({f"{prefix}W{i}": net.W[i], f"{prefix}b{i}": net.b[i],
+                             f"{prefix}gW{i}": net.gW[i], f"{prefix}gb{i}": net.gb[i]})
+            bufs.update({f"{prefix}x": net.x, f"{prefix}h1": net.h1, f"{prefix}h2": net.h2,
+                         f"{prefix}out": net.out})
+        return module.Step(bufs, c.lr, c.beta1, c.beta2, c.weight_decay, c.eps, c.residual,
+                           self._output_only)
+
+    @property
+    def step_path(self) -> str:
+        """``"compiled"`` (:mod:`workers.controllers.imc_compiled`) or ``"python"``: which
+        of the two bit-identical step paths runs."""
+        return "python" if self._kernel is None else "compiled"
 
     @property
     def params(self) -> np.ndarray:
@@ -301,6 +345,11 @@ class IMCController:
         k2 = 2 * self.k
         self._xi_np[:k2] = y
         self._xf_np[:k2] = y
+        if self._kernel is not None:
+            self._r_np[:] = r_next
+            self._kernel.command(self._have_pred and self.config.feedback)
+            self._have_pred = True
+            return self._u_np.copy()
         if self._have_pred and self.config.feedback:
             # The forward output still holds y_pred(t), made at the previous step.
             np.subtract(self._pred_np, y, out=self._xi_r_np)
@@ -331,6 +380,12 @@ class IMCController:
                 self._observe(y_next, r_next)
 
     def _observe(self, y_next: np.ndarray, r_next: np.ndarray) -> None:
+        if self._kernel is not None:
+            self._y_next_np[:] = y_next
+            self._r_np[:] = r_next
+            self._kernel.observe()
+            self._steps += 1
+            return
         c = self.config
         k, a, b = self.k, self._minuend_np, self._subtrahend_np
         a[1] = y_next
