@@ -1,4 +1,9 @@
-"""Fixtures every test folder may use: one headless Chromium for the whole session.
+"""Fixtures every test folder may use: one headless Chromium for the whole session;
+and the compiled IMC step built before the first test.
+
+The step's first build on a machine takes about 35 s; built here, it never runs inside
+a test that waits on an experiment with a deadline (a Ray worker would otherwise build
+it during its first IMC trial).
 
 Playwright's sync API runs one driver per thread, so two fixtures each starting their
 own would collide when the suite runs in a shuffled order (the second start finds the
@@ -21,6 +26,12 @@ CHROMIUM_ARGS = [
     "--disable-sync",
     "--no-first-run",
 ]
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    from workers.controllers.imc_compiled import step_module
+
+    step_module()
 
 
 @pytest.fixture(scope="session")
