@@ -90,7 +90,8 @@ class Stream(Protocol):
 class Launcher(Protocol):
     """Makes worker streams and waits on many at once. Optionally also
     ``health() -> str | None`` (why the cluster cannot run launches now, None when it
-    can) and ``recover()`` (restart or reconnect the cluster; raises if it could not)."""
+    can), ``recover()`` (restart or reconnect the cluster; raises if it could not) and
+    ``close()`` (called when the dispatcher stops)."""
 
     def launch(
         self,
@@ -221,6 +222,9 @@ class Dispatcher:
         for t in self._threads:
             t.join(max(0.1, deadline - time.monotonic()))
         self._threads = []
+        close = getattr(self.launcher, "close", None)
+        if close is not None:
+            close()
 
     def wake(self) -> None:
         """Looks at the queue now (after a grid was added or an action taken)."""

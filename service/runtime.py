@@ -175,6 +175,8 @@ trial (torch, BoTorch and MuJoCo take seconds each on a cold worker). With
 compiled IMC step (about 35 s the first time on a machine, then cached on its disk)."""
 WARM_UP_TIMEOUT_S = 300.0
 """How long :class:`WarmUp` waits for the warm-up tasks before it logs them as late."""
+POLL_S = 0.25
+"""How often the warm-up's thread looks whether it was stopped while it waits."""
 
 
 @ray.remote(num_cpus=1, max_retries=0)
@@ -219,6 +221,7 @@ class WarmUp:
         self.errors: list[str] = []
         self.nodes: list[str] = []
         self._done = threading.Event()
+        self._stopping = threading.Event()
         self._thread: threading.Thread | None = None
 
     def start(self) -> WarmUp:
@@ -246,9 +249,20 @@ class WarmUp:
     def _collect(self, launched: list[tuple[str, Any]]) -> None:
         deadline = time.monotonic() + self.timeout
         try:
-            for node, ref in launched:
+            for i, (node, ref) in enumerate(launched):
                 try:
-                    res = ray.get(ref, timeout=max(0.0, deadline - time.monotonic()))
+                    # short waits, so that stop() is heard: a call into Ray still
+                    # blocked when the driver shuts Ray down ends the whole process
+                    while not ray.wait([ref], timeout=min(
+                            POLL_S, max(0.0, deadline - time.monotonic())))[0]:
+                        if self._stopping.is_set():
+                            for _, late in launched[i:]:
+                                _cancel(late)
+                            return
+                        if time.monotonic() >= deadline:
+                            raise ray.exceptions.GetTimeoutError(
+                                f"no answer within {self.timeout:.0f} s")
+                    res = ray.get(ref, timeout=POLL_S)
                 except Exception as exc:  # noqa: BLE001 - logged, the service goes on
                     self._fail(f"node {node[:12]}: {describe_error(exc)[:500]}")
                     if isinstance(exc, ray.exceptions.GetTimeoutError):
@@ -269,6 +283,13 @@ class WarmUp:
     def wait(self, timeout: float | None = None) -> bool:
         """Blocks until every task has answered or failed; whether that happened."""
         return self._done.wait(timeout)
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Stops waiting (the late tasks are cancelled) and joins the thread, so that no
+        call into Ray is left running when the service shuts Ray down."""
+        self._stopping.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
 
 
 def _cancel(ref: Any) -> None:
@@ -345,6 +366,12 @@ class RayLauncher:
             self.warm_up = WarmUp().start()
         except Exception as exc:  # noqa: BLE001 - a warm-up must never stop the start
             log.warning("warm-up not started: %s", describe_error(exc))
+
+    def close(self) -> None:
+        """Stops the warm-up's waiting (the dispatcher calls this when it stops, before
+        the service shuts Ray down)."""
+        if self.warm_up is not None:
+            self.warm_up.stop()
 
     def launch(
         self,
@@ -428,6 +455,7 @@ class RayLauncher:
         """Shuts the broken Ray connection down (and a local cluster's remaining
         processes) and starts a local cluster again, or joins ``RAY_ADDRESS`` again.
         Raises if Ray cannot be started or joined."""
+        self.close()
         try:
             ray.shutdown()
         except Exception as exc:  # noqa: BLE001 - whatever is left of it

@@ -8,6 +8,7 @@ whose worker reports which of the worker stack's modules it now holds.
 from __future__ import annotations
 
 import logging
+import threading
 
 from service import runtime
 from service.nursery import Nursery
@@ -54,5 +55,55 @@ def test_a_failing_warm_up_is_logged_and_the_service_starts(
         assert any(m.startswith("warm-up failed") and "no_such_module_for_a_warm_up" in m
                    for m in logged)
         assert nursery.health() is None
+    finally:
+        nursery.close()
+
+
+def test_stopping_a_warm_up_that_waits_ends_its_thread(ray_address, monkeypatch) -> None:
+    """A warm-up still waiting when the service stops must not be left inside a call
+    into Ray: Ray's shutdown would then end the whole process."""
+    ray = runtime.ray
+
+    @ray.remote(num_cpus=0, max_concurrency=2)
+    class Gate:
+        def __init__(self) -> None:
+            self._open = threading.Event()
+
+        def wait(self) -> dict:
+            self._open.wait()
+            return {}
+
+        def open(self) -> None:
+            self._open.set()
+
+    gate = Gate.options(name="warm-up-gate").remote()
+
+    @ray.remote(num_cpus=0, max_retries=0)
+    def held_at_the_gate(modules):
+        return ray.get(ray.get_actor("warm-up-gate").wait.remote())
+
+    monkeypatch.setattr(runtime, "warm_up_worker", held_at_the_gate)
+    try:
+        warm = runtime.WarmUp(timeout=600).start()
+        assert warm._thread is not None and warm._thread.is_alive()
+        assert not warm.wait(0.5)  # it waits for a task held at the gate
+        warm.stop(timeout=10)
+        assert not warm._thread.is_alive()
+        assert warm.wait(0)
+        assert warm.results == [] and warm.errors == []
+    finally:
+        ray.get(gate.open.remote())
+        ray.kill(gate)
+
+
+def test_the_dispatcher_stops_the_launchers_warm_up(tmp_path, ray_address) -> None:
+    nursery = Nursery(settings_for(tmp_path))
+    try:
+        nursery.start()
+        warm = nursery.dispatcher.launcher.warm_up
+        assert warm is not None
+        nursery.stop()
+        assert warm._stopping.is_set()
+        assert warm._thread is None or not warm._thread.is_alive()
     finally:
         nursery.close()
