@@ -96,5 +96,7 @@ class OpenLoop(FixedLaw):
         """Nothing to reset."""
 
     def command(self, y: np.ndarray, r_next: np.ndarray) -> np.ndarray:
-        """Return ``r_next[:k]`` (the normalised next reference angle), shape ``(k,)``."""
-        return np.clip(r_next[: self.k], -1.0, 1.0)
+        """Return ``r_next[:k]`` (the normalised next reference angle) clipped to [-1, 1],
+        shape ``(k,)``, a new array: ``np.clip`` value for value (NaN stays NaN) without
+        its Python-level dispatch, a few microseconds a control step."""
+        return np.minimum(np.maximum(r_next[: self.k], -1.0), 1.0)
