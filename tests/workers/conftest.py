@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 import torch
 
+import workers.context as context
+
 
 @pytest.fixture(autouse=True, scope="session")
 def _one_thread():
@@ -38,3 +40,18 @@ class FakePlant:
 @pytest.fixture
 def fake_plant():
     return FakePlant
+
+
+@pytest.fixture
+def built(monkeypatch):
+    """The controllers ``run_experiment`` builds, in order."""
+    made: list = []
+    make = context.make_controller
+
+    def recording(*args, **kwargs):
+        made.append(make(*args, **kwargs))
+        return made[-1]
+
+    monkeypatch.setattr(context, "make_controller", recording)
+    return made
+

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import torch
 
-import workers.context as context
+from tests.workers.support import plain_record
 from workers.controllers import imc_compiled
 from workers.controllers.imc import IMCConfig, IMCController
 from workers.experiment import run_experiment
@@ -72,43 +72,21 @@ def test_the_compiled_step_is_bit_identical_to_the_python_step(variant, residual
     assert not np.array_equal(fresh.params[: fresh.n_learned], compiled.params[: fresh.n_learned])
 
 
-def _plain(record) -> dict:
-    d = record.to_dict()
-    for key in ("wall_physics", "wall_controller", "wall_learner"):
-        d.pop(key)
-    d["checkpoint"] = record.checkpoint.hex()
-    return d
-
-
-@pytest.fixture
-def built(monkeypatch):
-    """The controllers run_experiment builds, in order."""
-    made: list = []
-    make = context.make_controller
-
-    def recording(*args, **kwargs):
-        made.append(make(*args, **kwargs))
-        return made[-1]
-
-    monkeypatch.setattr(context, "make_controller", recording)
-    return made
-
-
 @pytest.mark.parametrize("controller", ["imc_vanilla", "imc_reservoir_residual"])
 def test_an_experiment_runs_the_compiled_step_and_records_what_the_python_step_does(
     controller, built, monkeypatch
 ):
     spec = ExperimentSpec(body="spider", controller=controller, trials=3, trial_seconds=2.0,
                           seed=2, learner_options={"n_init": 2, "n_candidates": 256})
-    default = [_plain(r) for r in run_experiment(spec)]
+    default = [plain_record(r) for r in run_experiment(spec)]
     monkeypatch.setenv(imc_compiled.ENV_SWITCH, "0")
     records = list(run_experiment(spec))
-    python = [_plain(r) for r in records]
+    python = [plain_record(r) for r in records]
     assert [c.step_path for c in built] == ["compiled", "python"]
     assert default == python
     # the Python step's checkpoint resumed on the compiled step goes on alike
     monkeypatch.delenv(imc_compiled.ENV_SWITCH)
-    resumed = [_plain(r) for r in run_experiment(spec, records[:1], records[0].checkpoint)]
+    resumed = [plain_record(r) for r in run_experiment(spec, records[:1], records[0].checkpoint)]
     assert built[-1].step_path == "compiled"
     assert resumed == python[1:]
 

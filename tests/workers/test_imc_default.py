@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-import workers.context as context
+from tests.workers.support import plain_record
 from workers.controllers import IMCController
 from workers.controllers.imc import IMCConfig
 from workers.controllers.imc_torch import TorchIMCController
@@ -27,28 +27,6 @@ def _spec(controller: str, **kw) -> ExperimentSpec:
                 learner_options={"n_init": 2, "n_candidates": 256})
     base.update(kw)
     return ExperimentSpec(**base)
-
-
-def _plain(record) -> dict:
-    d = record.to_dict()
-    for key in ("wall_physics", "wall_controller", "wall_learner"):
-        d.pop(key)
-    d["checkpoint"] = record.checkpoint.hex()
-    return d
-
-
-@pytest.fixture
-def built(monkeypatch):
-    """The controllers run_experiment builds, in order."""
-    made: list = []
-    make = context.make_controller
-
-    def recording(*args, **kwargs):
-        made.append(make(*args, **kwargs))
-        return made[-1]
-
-    monkeypatch.setattr(context, "make_controller", recording)
-    return made
 
 
 @pytest.mark.parametrize("controller", ["imc_vanilla", "imc_reservoir",
@@ -77,11 +55,11 @@ def test_the_reference_is_what_impl_torch_names(built):
 def test_resume_is_bit_exact_whatever_torch_rng_did(controller, options):
     spec = _spec(controller, controller_options=options)
     torch.manual_seed(0)
-    full = [_plain(r) for r in run_experiment(spec)]
+    full = [plain_record(r) for r in run_experiment(spec)]
     records = list(itertools.islice(run_experiment(spec), 2))
     torch.manual_seed(12345)  # the controller draws nothing from torch's generator
     torch.rand(1000)
-    resumed = [_plain(r) for r in run_experiment(spec, records, records[1].checkpoint)]
+    resumed = [plain_record(r) for r in run_experiment(spec, records, records[1].checkpoint)]
     assert resumed == full[2:]
 
 
@@ -112,7 +90,7 @@ def test_resume_in_a_fresh_process_is_bit_exact():
     done = subprocess.run([sys.executable, "-c", _CHILD], input=json.dumps(arg), cwd=ROOT,
                           capture_output=True, text=True, timeout=300, check=True)
     resumed = json.loads(done.stdout.strip().splitlines()[-1])
-    assert resumed == [json.loads(json.dumps(_plain(r))) for r in full[1:]]
+    assert resumed == [json.loads(json.dumps(plain_record(r))) for r in full[1:]]
 
 
 @pytest.mark.parametrize("variant", ["vanilla", "reservoir"])
