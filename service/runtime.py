@@ -271,7 +271,7 @@ class WarmUp:
                 self.results.append(res)
                 log.info("warm-up: node %s, worker pid %s imported the worker stack "
                          "in %.1f s (IMC step: %s)", node[:12], res["pid"], res["seconds"],
-                         res.get("imc_step"))
+                         res["imc_step"])
         finally:
             self._done.set()
 

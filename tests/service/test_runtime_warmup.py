@@ -104,6 +104,6 @@ def test_the_dispatcher_stops_the_launchers_warm_up(tmp_path, ray_address) -> No
         assert warm is not None
         nursery.stop()
         assert warm._stopping.is_set()
-        assert warm._thread is None or not warm._thread.is_alive()
+        assert warm._thread is not None and not warm._thread.is_alive()
     finally:
         nursery.close()
