@@ -68,7 +68,7 @@ def main() -> None:
 
         learner = BOLearner(d, 0)
         learner.propose(301, x, y)
-        acq = UpperConfidenceBound(learner.last_search["model"], beta=9.0)
+        acq = UpperConfidenceBound(learner.last_search["posterior"].model, beta=9.0)
         bounds = torch.stack([torch.zeros(d), torch.ones(d)]).double()
         t0 = time.perf_counter()
         optimize_acqf(acq, bounds, q=1, num_restarts=10, raw_samples=512)

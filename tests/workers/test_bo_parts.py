@@ -45,6 +45,27 @@ def test_posterior_reverts_to_the_prior_far_from_the_data() -> None:
     assert float(var[0]) == pytest.approx(1.0, abs=1e-3)  # the outputscale
 
 
+@pytest.mark.parametrize("opts", [BOOptions(), BOOptions(lengthscale=0.37, variance=2.3,
+                                                        noise=3e-4)])
+def test_posterior_from_the_data_equals_the_models_to_the_last_bit(opts: BOOptions) -> None:
+    x, y = _data(60, 7, 4)
+    from_model = GPPosterior(build_gp(x, y, opts))
+    from_data = GPPosterior.of_fixed_gp(x, y, opts)
+    assert from_data._model is None  # nothing built yet
+    for name in ("chol", "alpha", "mean_const", "prior_var", "_ls"):
+        a, b = getattr(from_model, name), getattr(from_data, name)
+        assert a.dtype == b.dtype and torch.equal(a, b), name
+    assert from_model.noise.tobytes() == from_data.noise.tobytes()
+    c = np.random.default_rng(5).uniform(size=(50, 7))
+    for a, b in zip(from_model.mean_var_grad(c), from_data.mean_var_grad(c), strict=True):
+        assert a.tobytes() == b.tobytes()
+    # the model, built on demand, is the one GPPosterior(model) reads
+    rebuilt = GPPosterior(from_data.model)
+    assert torch.equal(rebuilt.chol, from_data.chol)
+    assert float(from_data.model.covar_module.base_kernel.lengthscale) == float(
+        from_model.model.covar_module.base_kernel.lengthscale)
+
+
 def test_posterior_equals_botorch_and_the_sweep_equals_the_autograd_path() -> None:
     x, y = _data(40, 5, 2)
     model = build_gp(x, y, BOOptions())

@@ -90,7 +90,7 @@ def test_chosen_point_has_the_best_ucb_among_candidates(standardize):
     learner = BOLearner(6, 0, opts)
     p = learner.propose(71, x, y)
     search = learner.last_search
-    acq = UpperConfidenceBound(search["model"], beta=9.0)
+    acq = UpperConfidenceBound(search["posterior"].model, beta=9.0)
     with torch.no_grad():
         cand_vals = acq(search["candidates"].unsqueeze(1))
         chosen = acq(torch.from_numpy(p).reshape(1, 1, 6))

@@ -85,7 +85,7 @@ class UCB:
             values = self.batch(c)
             return torch.argsort(values, descending=True, stable=True)[:k], values
         cn = c.numpy()
-        targets = post.model.train_targets.numpy()
+        targets = post.y.numpy()
         sub = np.argsort(-targets, kind="stable")[:BOUND_POINTS]
         k_sub = post.cross(post.x[sub])[:, sub] + np.diag(post.noise[sub])
         # q = k_s^T K_s^-1 k_s = |L_s^-1 k_s|^2, with L_s^-1 formed once (32 x 32)

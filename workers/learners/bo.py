@@ -33,7 +33,7 @@ from workers.learners.bo_options import (
     SHELL_RADIUS_RANGE,
     BOOptions,
 )
-from workers.learners.gp import GPPosterior, build_gp
+from workers.learners.gp import GPPosterior
 from workers.learners.lhs import latin_hypercube
 from workers.learners.maximiser import SweepAndRefine
 
@@ -71,8 +71,9 @@ class BOLearner:
 
     def acquisition(self, x: np.ndarray, targets: np.ndarray) -> UCB:
         """The UCB of the GP fitted to ``(n, d)`` points and their ``(n,)`` targets."""
-        model = build_gp(torch.from_numpy(x), torch.from_numpy(targets), self.options)
-        return UCB(GPPosterior(model), self.options.beta)
+        posterior = GPPosterior.of_fixed_gp(torch.from_numpy(x), torch.from_numpy(targets),
+                                            self.options)
+        return UCB(posterior, self.options.beta)
 
     def propose(self, number: int, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """LHS sample while ``number <= n_init``, then the UCB maximiser found.
@@ -93,7 +94,7 @@ class BOLearner:
         targets = self.targets(y)
         ucb = self.acquisition(x, targets)
         found = self.maximiser.maximise(ucb, self.candidates(number, x, targets))
-        self.last_search = {"model": ucb.posterior.model, "candidates": found.candidates,
+        self.last_search = {"posterior": ucb.posterior, "candidates": found.candidates,
                             "values": found.values, "best_value": found.value}
         return found.x
 

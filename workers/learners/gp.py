@@ -3,9 +3,11 @@
 The model is BoTorch's ``SingleTaskGP`` with a GPyTorch ``ScaleKernel(Matern 5/2)``
 (lengthscale and outputscale fixed, no marginal-likelihood fit), a fixed observation
 noise and a ``ConstantMean`` set to the mean of the targets. Its posterior is evaluated
-here from the model's own kernel and mean modules by one Cholesky factorisation of the
-training covariance and triangular solves: BoTorch's posterior costs 0.3-1 s a search
-step at the number of points the acquisition search evaluates.
+here by one Cholesky factorisation of the training covariance and triangular solves:
+BoTorch's posterior costs 0.3-1 s a search step at the number of points the acquisition
+search evaluates. The learner makes the posterior straight from the data and the
+options (:meth:`GPPosterior.of_fixed_gp`, equal to the model's to the last bit); the
+model is then built only where something asks for it (the reference paths, the tests).
 """
 
 from __future__ import annotations
@@ -64,6 +66,27 @@ def build_gp(x: torch.Tensor, y: torch.Tensor, opts: GPHyperparameters) -> Singl
     return model
 
 
+@functools.cache
+def _as_stored(lengthscale: float, outputscale: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(lengthscale (1,), outputscale ())`` as :func:`build_gp`'s kernel gives them back:
+    GPyTorch stores both through a softplus, so they can differ from the options in the
+    last bit; read once from such a kernel, the posterior matches the model's exactly."""
+    covar = ScaleKernel(MaternKernel(nu=2.5)).to(torch.float64)
+    covar.base_kernel.lengthscale = lengthscale
+    covar.outputscale = outputscale
+    with torch.no_grad():
+        return (covar.base_kernel.lengthscale.detach().reshape(-1).clone(),
+                covar.outputscale.detach().reshape(()).clone())
+
+
+def _mean_as_stored(value: float) -> torch.Tensor:
+    """``value`` as :func:`build_gp`'s ``ConstantMean`` gives it back (a float set on it
+    passes through float32: the model's prior mean is the targets' mean to ~1e-7)."""
+    mean = ConstantMean().to(torch.float64)
+    mean.constant = value
+    return mean.constant.detach().reshape(()).clone()
+
+
 class GPPosterior:
     """Posterior mean and variance of a ``SingleTaskGP`` with fixed noise, by Cholesky.
 
@@ -78,22 +101,56 @@ class GPPosterior:
     """
 
     def __init__(self, model: SingleTaskGP) -> None:
-        self.model = model
         x = model.train_inputs[0]
-        y = model.train_targets
-        noise = model.likelihood.noise.reshape(-1)
-        self.x = x
-        self.noise = noise.detach().expand(x.shape[0]).numpy()
+        noise = model.likelihood.noise.detach().reshape(-1).expand(x.shape[0])
         with torch.no_grad():
-            self.mean_const = model.mean_module.constant.detach().reshape(())
-            self.prior_var = model.covar_module.outputscale.detach().reshape(())
+            mean_const = model.mean_module.constant.detach().reshape(())
+            prior_var = model.covar_module.outputscale.detach().reshape(())
+        base = model.covar_module.base_kernel
+        matern52 = isinstance(base, MaternKernel) and base.nu == 2.5
+        ls = base.lengthscale.detach().reshape(-1) if matern52 else None
+        self._model: SingleTaskGP | None = model
+        self._factorise(x, model.train_targets, noise, mean_const, prior_var, ls)
+
+    @classmethod
+    def of_fixed_gp(cls, x: torch.Tensor, y: torch.Tensor,
+                    opts: GPHyperparameters) -> GPPosterior:
+        """The posterior of ``build_gp(x, y, opts)`` (equal to the last bit, tested) without
+        building the model, which is built only if :attr:`model` is asked for: BoTorch's
+        and GPyTorch's modules cost about 2 ms a BO step to set up, and the search reads
+        nothing from them that the options do not give."""
+        post = cls.__new__(cls)
+        post._model = None
+        post._data = (x, y, opts)
+        lengthscale, outputscale = _as_stored(float(opts.lengthscale), float(opts.variance))
+        noise = torch.full((x.shape[0],), float(opts.noise), dtype=torch.float64)
+        mean_const = _mean_as_stored(float(y.mean()))
+        post._factorise(x, y, noise, mean_const, outputscale, lengthscale)
+        return post
+
+    @property
+    def model(self) -> SingleTaskGP:
+        """The ``SingleTaskGP`` this is the posterior of (built on first use where the
+        posterior was made from the data, :meth:`of_fixed_gp`)."""
+        if self._model is None:
+            self._model = build_gp(*self._data)
+        return self._model
+
+    def _factorise(self, x: torch.Tensor, y: torch.Tensor, noise: torch.Tensor,
+                   mean_const: torch.Tensor, prior_var: torch.Tensor,
+                   lengthscale: torch.Tensor | None) -> None:
+        """The Cholesky factor and ``alpha`` of the data; ``lengthscale`` is None for a
+        kernel other than Matern 5/2 (read from the model's kernel module then)."""
+        self.x = x
+        self.y = y
+        self.noise = noise.numpy()
+        self.mean_const = mean_const
+        self.prior_var = prior_var
         self._mean0 = float(self.mean_const)
         self._prior = float(self.prior_var)
-
-        base = model.covar_module.base_kernel
-        self._matern52 = isinstance(base, MaternKernel) and base.nu == 2.5
-        if self._matern52:
-            ls = base.lengthscale.detach().reshape(-1)
+        self._matern52 = lengthscale is not None
+        if lengthscale is not None:
+            ls = lengthscale
             self._x_scaled = x / ls
             self._ls = ls
             # In units of lengthscale / sqrt(5) a distance is the kernel's r; with the
