@@ -4,7 +4,8 @@ maximum, on experiments stored in a nursery SQLite file (e.g. a ``nursery reprod
 For each experiment (default: the first of every body and controller of the file's
 first grid) and each history length n, the learner proposes trial n + 1 from the first
 n stored trials. Prints the step's CPU time (best of 3, torch and the BLAS on one
-thread) and, with ``--check``, the shortfall of its UCB from that of the much longer
+thread), as a ratio to the MuJoCo time of a spider trial measured in the same run,
+and, with ``--check``, the shortfall of its UCB from that of the much longer
 search of ``workers.learners.acq_check`` (SciPy's L-BFGS-B from the best 64 of about
 41,000 candidates), and the share of steps within 0.5 %.
 
@@ -21,6 +22,7 @@ import time
 
 import numpy as np
 import torch
+from bench_bo import spider_physics_seconds
 from threadpoolctl import threadpool_limits
 
 from db.models import unpack_params
@@ -54,7 +56,10 @@ def main() -> None:
     ids = a.experiments or [r[0] for r in con.execute(
         "SELECT min(id) FROM experiments WHERE learner = 'bo' AND grid_id = "
         "(SELECT min(grid_id) FROM experiments) GROUP BY body, controller ORDER BY 1")]
-    print(f"# {a.db}, experiments {ids}, {time.strftime('%Y-%m-%d %H:%M')}")
+    print(f"# {a.db}, experiments {ids}, {time.strftime('%Y-%m-%d %H:%M')}, "
+          f"cpu capability {torch.backends.cpu.get_cpu_capability()}")
+    physics = spider_physics_seconds()
+    print(f"spider 60 s trial: {physics * 1e3:.0f} ms inside mj_step (thesis physics)")
     times: dict[int, list[float]] = {n: [] for n in a.n}
     short = []
     for eid in ids:
@@ -77,8 +82,9 @@ def main() -> None:
             print(line, flush=True)
     for n, v in times.items():
         if v:
-            print(f"n={n}: median {statistics.median(v):.1f} ms, max {max(v):.1f} ms "
-                  f"over {len(v)} experiments")
+            med = statistics.median(v)
+            print(f"n={n}: median {med:.1f} ms ({med / 1e3 / physics:.2f}x the spider trial's "
+                  f"physics), max {max(v):.1f} ms over {len(v)} experiments")
     if short:
         s = np.array(short)
         print(f"within 0.5 % of the long search: {np.mean(s <= 0.005):.0%} of {len(s)} steps; "

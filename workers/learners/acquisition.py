@@ -97,7 +97,7 @@ class UCB:
             block = post.cross(cn[i : i + CHUNK])
             mu[i : i + CHUNK] = post.mean(block)
             w = block[:, sub] @ inv_chol_sub.T
-            q[i : i + CHUNK] = np.einsum("ij,ij->i", w, w)
+            q[i : i + CHUNK] = np.vecdot(w, w)
         bound = mu + self.sqrt_beta * np.sqrt(
             np.maximum(float(post.prior_var) * (1.0 + BOUND_SLACK) - q, VAR_FLOOR))
         order = np.argsort(-bound, kind="stable")

@@ -78,21 +78,21 @@ class _Memory:
         q = q.copy()
         alphas = np.empty((idx.size, filled))
         for j in range(filled):
-            alphas[:, j] = a = rho[:, j] * np.einsum("ij,ij->i", s[:, j], q)
+            alphas[:, j] = a = rho[:, j] * np.vecdot(s[:, j], q)
             q -= a[:, None] * y[:, j]
         known = rho[:, 0] > 0
-        yy = np.einsum("ij,ij->i", y[:, 0], y[:, 0])
-        sy = np.einsum("ij,ij->i", s[:, 0], y[:, 0])
+        yy = np.vecdot(y[:, 0], y[:, 0])
+        sy = np.vecdot(s[:, 0], y[:, 0])
         q *= np.where(known, sy / np.where(known, yy, 1.0), 0.0)[:, None]
         for j in reversed(range(filled)):
-            b = rho[:, j] * np.einsum("ij,ij->i", y[:, j], q)
+            b = rho[:, j] * np.vecdot(y[:, j], q)
             q += (alphas[:, j] - b)[:, None] * s[:, j]
         return -q, known
 
     def push(self, idx: np.ndarray, s: np.ndarray, y: np.ndarray) -> None:
         """Stores each start's new pair where it keeps the curvature positive."""
-        sy = np.einsum("ij,ij->i", s, y)
-        keep = sy > np.finfo(np.float64).eps * np.einsum("ij,ij->i", y, y)
+        sy = np.vecdot(s, y)
+        keep = sy > np.finfo(np.float64).eps * np.vecdot(y, y)
         idx, s, y, sy = idx[keep], s[keep], y[keep], sy[keep]
         slot = self.head[idx]
         self.s[idx, slot], self.y[idx, slot], self.rho[idx, slot] = s, y, 1.0 / sy
@@ -126,7 +126,7 @@ def maximise_in_box(value_and_grad: ValueAndGrad, starts: np.ndarray,
         converged = np.abs(pg).max(axis=1) <= GTOL
         p, known = memory.direction(idx, pg)
         p[held] = 0.0
-        slope = np.einsum("ij,ij->i", p, pg)
+        slope = np.vecdot(p, pg)
         steepest = ~known | (slope >= 0.0)
         if steepest.any():
             scale = FIRST_MOVE / np.maximum(np.abs(pg[steepest]).max(axis=1), 1e-300)
@@ -142,7 +142,7 @@ def maximise_in_box(value_and_grad: ValueAndGrad, starts: np.ndarray,
             vt, gt = value_and_grad(zt)
             evaluations += 1
             ft = -np.asarray(vt, dtype=np.float64)
-            gain = np.einsum("ij,ij->i", gi[trying], zt - zi[trying])
+            gain = np.vecdot(gi[trying], zt - zi[trying])
             ok = (ft < fi[trying]) & (ft <= fi[trying] + ARMIJO * gain)
             done = trying[ok]
             z_new[done], f_new[done], g_new[done] = zt[ok], ft[ok], -np.asarray(gt)[ok]

@@ -27,6 +27,9 @@ VAR_FLOOR = 1e-12
 """Posterior variances are clamped to at least this (rounding can make them negative
 next to an observed point)."""
 _ROOT5 = math.sqrt(5.0)
+TORCH_KERNEL_SIZE = 16384
+"""Entries from which the kernel's element-wise part runs in torch (a sweep's block is
+about 77,000; a refinement step's at most about 5,000)."""
 
 
 class GPHyperparameters(Protocol):
@@ -159,7 +162,7 @@ class GPPosterior:
             self._to_r = (_ROOT5 / ls).numpy()
             z = x.numpy() * self._to_r
             self._z = z
-            self._zz = np.einsum("ij,ij->i", z, z)
+            self._zz = np.vecdot(z, z)
             self._z_aug = np.vstack([-2.0 * z.T, self._zz, np.ones_like(self._zz)])
         k_xx = torch.from_numpy(self.cross(x) + np.diag(self.noise))
         with torch.no_grad():
@@ -215,23 +218,41 @@ class GPPosterior:
         rows = np.empty((u.shape[0], u.shape[1] + 2))
         rows[:, :-2] = u
         rows[:, -2] = 1.0
-        rows[:, -1] = np.einsum("ij,ij->i", u, u)
+        rows[:, -1] = np.vecdot(u, u)
         return self._kernel_of_squared(rows @ self._z_aug)[2]
 
     def _kernel_of_squared(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(r, e^-r, s (1 + r + r^2 / 3) e^-r)`` from squared scaled distances (turned
-        into ``r`` in place; rounding may leave them slightly negative)."""
+        into ``r`` in place; rounding may leave them slightly negative).
+
+        A sweep's blocks run as torch operations on the same memory: torch's vectorised
+        ``exp`` is about 3x numpy's float64 ``exp`` on CPUs without AVX-512 (numpy
+        vectorises it only there), and these blocks are most of a sweep's time. Small
+        arrays (a refinement step's) stay numpy, whose per-call cost is lower."""
+        if r.size < TORCH_KERNEL_SIZE:
+            np.maximum(r, 0.0, out=r)
+            np.sqrt(r, out=r)
+            e = np.exp(-r)
+            k = r * (1.0 / 3.0)
+            k += 1.0
+            k *= r
+            k += 1.0
+            k *= e
+            if self._prior != 1.0:
+                k *= self._prior
+            return r, e, k
         np.maximum(r, 0.0, out=r)
-        np.sqrt(r, out=r)
-        e = np.exp(-r)
-        k = r * (1.0 / 3.0)
-        k += 1.0
-        k *= r
-        k += 1.0
-        k *= e
+        np.sqrt(r, out=r)  # numpy's (exactly rounded, as torch's, and cheaper)
+        rt = torch.from_numpy(r)
+        et = torch.neg(rt).exp_()
+        kt = rt * (1.0 / 3.0)
+        kt += 1.0
+        kt *= rt
+        kt += 1.0
+        kt *= et
         if self._prior != 1.0:
-            k *= self._prior
-        return r, e, k
+            kt *= self._prior
+        return r, et.numpy(), kt.numpy()
 
     def mean(self, k_cx: np.ndarray) -> np.ndarray:
         """``(m,)`` posterior mean from the ``(m, n)`` cross-covariance."""
@@ -268,11 +289,11 @@ class GPPosterior:
         u = c * self._to_r
         r = u @ self._z_aug[:-2]
         r += self._zz
-        r += np.einsum("ij,ij->i", u, u)[:, None]
+        r += np.vecdot(u, u)[:, None]
         r, e, k = self._kernel_of_squared(r)
         mu = self.mean(k)
         kinv_k = k @ self.k_inv  # (m, n): one product, not two solves
-        var = self._prior - np.einsum("ij,ij->i", k, kinv_k)
+        var = self._prior - np.vecdot(k, kinv_k)
         # dk_j/dc = g_j (u - z_j) * (sqrt(5) / l), g_j = -(s / 3) (1 + r_j) e^-r_j
         g = e * (r + 1.0)
         scale = self._prior * (-1.0 / 3.0) * self._to_r
