@@ -225,34 +225,24 @@ class GPPosterior:
         """``(r, e^-r, s (1 + r + r^2 / 3) e^-r)`` from squared scaled distances (turned
         into ``r`` in place; rounding may leave them slightly negative).
 
-        A sweep's blocks run as torch operations on the same memory: torch's vectorised
-        ``exp`` is about 3x numpy's float64 ``exp`` on CPUs without AVX-512 (numpy
-        vectorises it only there), and these blocks are most of a sweep's time. Small
-        arrays (a refinement step's) stay numpy, whose per-call cost is lower."""
-        if r.size < TORCH_KERNEL_SIZE:
-            np.maximum(r, 0.0, out=r)
-            np.sqrt(r, out=r)
-            e = np.exp(-r)
-            k = r * (1.0 / 3.0)
-            k += 1.0
-            k *= r
-            k += 1.0
-            k *= e
-            if self._prior != 1.0:
-                k *= self._prior
-            return r, e, k
+        A sweep block's exponential is torch's: numpy vectorises its float64 ``exp`` only
+        on CPUs with AVX-512, and without it ``exp`` was over half of a sweep's time
+        (torch's is about 3x faster there). A refinement step's small arrays stay numpy,
+        whose calls cost less."""
         np.maximum(r, 0.0, out=r)
-        np.sqrt(r, out=r)  # numpy's (exactly rounded, as torch's, and cheaper)
-        rt = torch.from_numpy(r)
-        et = torch.neg(rt).exp_()
-        kt = rt * (1.0 / 3.0)
-        kt += 1.0
-        kt *= rt
-        kt += 1.0
-        kt *= et
+        np.sqrt(r, out=r)
+        if r.size < TORCH_KERNEL_SIZE:
+            e = np.exp(-r)
+        else:
+            e = torch.neg(torch.from_numpy(r)).exp_().numpy()
+        k = r * (1.0 / 3.0)
+        k += 1.0
+        k *= r
+        k += 1.0
+        k *= e
         if self._prior != 1.0:
-            kt *= self._prior
-        return r, et.numpy(), kt.numpy()
+            k *= self._prior
+        return r, e, k
 
     def mean(self, k_cx: np.ndarray) -> np.ndarray:
         """``(m,)`` posterior mean from the ``(m, n)`` cross-covariance."""
