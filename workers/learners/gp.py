@@ -28,8 +28,8 @@ VAR_FLOOR = 1e-12
 next to an observed point)."""
 _ROOT5 = math.sqrt(5.0)
 TORCH_KERNEL_SIZE = 16384
-"""Entries from which the kernel's element-wise part runs in torch (a sweep's block is
-about 77,000; a refinement step's at most about 5,000)."""
+"""Entries from which the kernel's exponential is torch's (a sweep's block is about
+77,000; a refinement step's at most about 5,000)."""
 
 
 class GPHyperparameters(Protocol):
@@ -153,13 +153,11 @@ class GPPosterior:
         self._prior = float(self.prior_var)
         self._matern52 = lengthscale is not None
         if lengthscale is not None:
-            ls = lengthscale
-            self._x_scaled = x / ls
-            self._ls = ls
+            self._x_scaled, self._ls = x / lengthscale, lengthscale
             # In units of lengthscale / sqrt(5) a distance is the kernel's r; with the
             # inputs as rows [u, 1, |u|^2] one product with [-2 z; |z|^2; 1] gives every
             # r^2 (how cdist computes it, without its passes and copies).
-            self._to_r = (_ROOT5 / ls).numpy()
+            self._to_r = (_ROOT5 / lengthscale).numpy()
             z = x.numpy() * self._to_r
             self._z = z
             self._zz = np.vecdot(z, z)
